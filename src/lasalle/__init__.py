@@ -1,0 +1,24 @@
+"""lasalle: model, simulate, verify and tune Lyapunov-, passivity- and backstepping-based
+nonlinear controllers."""
+
+from .controllers import AttitudeLaw as AttitudeLaw
+from .controllers import BacksteppingLaw as BacksteppingLaw
+from .controllers import BacksteppingScalarArm as BacksteppingScalarArm
+from .controllers import PassivityArm as PassivityArm
+from .controllers import PassivityAttitude as PassivityAttitude
+from .errors import LasalleError as LasalleError
+from .errors import ParameterError as ParameterError
+from .kinematics import MRP as MRP
+from .kinematics import Gibbs as Gibbs
+from .kinematics import ReportRodrigues as ReportRodrigues
+from .plants import RigidBody as RigidBody
+from .plants import ScalarArm as ScalarArm
+from .plants import TwoLinkArm as TwoLinkArm
+from .sim import RK4 as RK4
+from .sim import Dopri5 as Dopri5
+from .sim import Euler as Euler
+from .sim import Status as Status
+from .sim import Trajectory as Trajectory
+from .sim import simulate as simulate
+
+__version__ = "0.1.0"

@@ -1,0 +1,61 @@
+"""The decorator for physics formulas: written once, run by NumPy, Numba and SymPy.
+
+A formula is a plain function of scalars (or of broadcasting NumPy arrays) that uses only
+arithmetic, tuple returns, calls of other formulas and ``np.<function>`` calls
+(``np.cos``, ``np.sin``, ``np.tanh``, ``np.log``, ``np.sqrt``).  ``@formula`` makes it a lazy
+Numba dispatcher: the compiled simulator calls it with floats.  :func:`pure` gives the same
+source as ordinary Python, with its nested formula calls resolved to Python too and ``np``
+bound to the namespace asked for (NumPy for batched arrays, a SymPy namespace for symbolic
+checks), so that no formula is ever written twice.
+"""
+
+from __future__ import annotations
+
+import types
+from typing import Any, Callable
+
+import numpy as np
+from numba import njit
+from numba.core.registry import CPUDispatcher
+
+#: Options shared by every compiled formula.  ``error_model="numpy"`` makes a division by zero
+#: give inf/nan (caught by the simulator's divergence check) instead of raising inside a kernel.
+JIT_OPTIONS: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
+INLINE_OPTIONS: dict[str, Any] = dict(JIT_OPTIONS, inline="always")
+
+formula = njit(**JIT_OPTIONS)
+
+
+def pure(f: Any, namespace: Any = np) -> Callable[..., Any]:
+    """Return the pure-Python form of formula ``f`` with ``np`` bound to ``namespace``.
+
+    Parameters
+    ----------
+    f : numba dispatcher made by :data:`formula`
+        The formula.
+    namespace : module-like, default numpy
+        Object providing ``cos``, ``sin``, ``tanh``, ``log``, ``sqrt`` ... used for ``np``.
+
+    Returns
+    -------
+    callable
+        A function with the formula's signature that runs as Python on arrays or symbols.
+
+    Raises
+    ------
+    TypeError
+        If ``f`` is not a compiled formula.
+    """
+    if not isinstance(f, CPUDispatcher):
+        raise TypeError(f"pure() expects a function decorated with @formula; got {f!r}")
+    return _rebind(f.py_func, namespace)
+
+
+def _rebind(fn: types.FunctionType, namespace: Any) -> types.FunctionType:
+    glb = dict(fn.__globals__)
+    glb["np"] = namespace
+    for name in fn.__code__.co_names:
+        obj = glb.get(name)
+        if isinstance(obj, CPUDispatcher):
+            glb[name] = _rebind(obj.py_func, namespace)
+    return types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)

@@ -1,0 +1,196 @@
+"""``simulate``: batched closed-loop simulation in compiled code."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import finite_scalar
+from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude
+from ..controllers._base import check_plant
+from ..errors import IncompatibleSystemError, ParameterError, ShapeError
+from ..plants import RigidBody, ScalarArm, TwoLinkArm
+from . import _systems as S
+from .solvers import RK4, Dopri5, Euler, Solver
+from .trajectory import Trajectory
+
+#: Number of output points of an adaptive run when ``t_eval`` is not given.
+DEFAULT_OUTPUT_POINTS = 1001
+
+_SYSTEMS = {
+    PassivityArm: (TwoLinkArm, S.TWO_LINK),
+    BacksteppingScalarArm: (ScalarArm, S.SCALAR_ARM),
+    PassivityAttitude: (RigidBody, S.RIGID_BODY),
+}
+
+
+def system_code(plant: Any, controller: Any) -> int:
+    """Integer code of a supported (plant, controller) pair.
+
+    Raises
+    ------
+    IncompatibleSystemError
+        If the controller is not one of lasalle's or is paired with the wrong plant.
+    """
+    entry = _SYSTEMS.get(type(controller))
+    if entry is None:
+        names = ", ".join(c.__name__ for c in _SYSTEMS)
+        raise IncompatibleSystemError(
+            f"simulate runs the compiled closed loops of {names}; got controller {type(controller).__name__}"
+        )
+    check_plant(controller, plant)
+    return entry[1]
+
+
+def default_t_eval(t_final: float, solver: Solver) -> NDArray[np.float64]:
+    """Output grid used when ``t_eval`` is None.
+
+    Fixed-step solvers report every step (``k dt`` and ``t_final``); adaptive ones report
+    :data:`DEFAULT_OUTPUT_POINTS` evenly spaced points.
+    """
+    if isinstance(solver, (Euler, RK4)):
+        n = int(math.floor(t_final / solver.dt * (1 + 1e-12)))
+        grid = np.arange(n + 1) * solver.dt
+        if t_final - grid[-1] > 1e-9 * solver.dt:
+            grid = np.append(grid, t_final)
+        else:
+            grid[-1] = t_final if abs(grid[-1] - t_final) <= 1e-9 * solver.dt else grid[-1]
+        return grid
+    return np.linspace(0.0, t_final, DEFAULT_OUTPUT_POINTS)
+
+
+def simulate(
+    plant: Any,
+    controller: Any,
+    x0: ArrayLike,
+    t_final: float,
+    *,
+    solver: Solver | None = None,
+    t_eval: ArrayLike | None = None,
+    sample_period: float | None = None,
+    divergence_bound: float = 1e6,
+) -> Trajectory:
+    """Simulate ``B`` closed-loop runs of ``plant`` under ``controller`` from ``x0``.
+
+    Parameters
+    ----------
+    plant, controller
+        A lasalle plant and a controller designed for it.
+    x0 : (B, n) array
+        Initial states, one row per run (``B = 1`` is ``[x0]``).
+    t_final : float
+        End time [s], > 0.
+    solver : Euler, RK4 or Dopri5
+        Default ``Dopri5(rtol=1e-6, atol=1e-9)``.
+    t_eval : (T,) array, optional
+        Increasing output times in ``[0, t_final]`` [s].  Default: every step for fixed-step
+        solvers, 1001 evenly spaced points for Dopri5 (dense output).
+    sample_period : float, optional
+        Run the controller as a digital controller: ``u`` is computed at ``k * sample_period``
+        and held (zero-order hold) while the plant is integrated by ``solver``.
+    divergence_bound : float
+        A run whose state leaves ``|x_i| <= divergence_bound`` (or stops being finite) ends
+        with status ``DIVERGED``.
+
+    Returns
+    -------
+    Trajectory
+        ``t (T,)``, ``x (B, T, n)``, ``u (B, T, m)``, ``V (B, T)``, per-run status.
+
+    Raises
+    ------
+    ShapeError
+        If ``x0`` is not ``(B, n)`` or ``t_eval`` is not 1-D.
+    ParameterError
+        If ``t_final <= 0``, ``dt > t_final``, ``t_eval`` is outside ``[0, t_final]`` or not
+        increasing, ``sample_period <= 0``, or ``x0`` is not finite.
+    IncompatibleSystemError
+        If the controller and plant do not belong together.
+    """
+    sys = system_code(plant, controller)
+    x0 = _check_x0(x0, plant.n_states)
+    B = x0.shape[0]
+    PP = np.ascontiguousarray(np.broadcast_to(plant.params(), (B, plant.params().shape[0])))
+    PC = np.ascontiguousarray(np.broadcast_to(controller.params(), (B, controller.params().shape[0])))
+    return _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound)
+
+
+def _check_x0(x0: ArrayLike, n: int) -> NDArray[np.float64]:
+    try:
+        a = np.array(x0, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(f"x0 must be an array of real numbers; got {x0!r}") from None
+    if a.ndim != 2 or a.shape[1] != n:
+        hint = f"; wrap a single state as [x0], shape (1, {n})" if a.shape == (n,) else ""
+        raise ShapeError(f"x0 must have shape (B, {n}); got shape {a.shape}{hint}")
+    if a.shape[0] == 0:
+        raise ShapeError(f"x0 must hold at least one run; got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ParameterError(f"x0 must be finite; got non-finite entries in rows {np.where(~np.isfinite(a).all(1))[0].tolist()}")
+    return np.ascontiguousarray(a)
+
+
+def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound) -> Trajectory:
+    from . import _kernel as kern
+
+    t_final = finite_scalar("t_final", t_final, positive=True)
+    solver = Dopri5() if solver is None else solver
+    if not isinstance(solver, (Euler, RK4, Dopri5)):
+        raise ParameterError(f"solver must be Euler(dt=...), RK4(dt=...) or Dopri5(...); got {solver!r}")
+    if isinstance(solver, (Euler, RK4)) and solver.dt > t_final:
+        raise ParameterError(f"dt must be <= t_final = {t_final}; got dt = {solver.dt}")
+    Ts = 0.0
+    if sample_period is not None:
+        Ts = finite_scalar("sample_period", sample_period, positive=True)
+        if Ts > t_final:
+            raise ParameterError(f"sample_period must be <= t_final = {t_final}; got {Ts}")
+    bound = finite_scalar("divergence_bound", divergence_bound, positive=True)
+    if t_eval is None:
+        te = default_t_eval(t_final, solver)
+    else:
+        te = np.array(t_eval, dtype=np.float64)
+        if te.ndim != 1 or te.size == 0:
+            raise ShapeError(f"t_eval must be a non-empty 1-D array of times; got shape {te.shape}")
+        if not np.all(np.isfinite(te)) or te[0] < 0 or te[-1] > t_final * (1 + 1e-12):
+            raise ParameterError(f"t_eval must lie in [0, t_final = {t_final}]; got [{te.min()}, {te.max()}]")
+        if np.any(np.diff(te) <= 0):
+            raise ParameterError("t_eval must be strictly increasing")
+        te = np.minimum(te, t_final)
+
+    tab = solver.tableau
+    s = tab.stages
+    e = tab.b_err if tab.b_err is not None else np.zeros(s + 1)
+    dense = tab.dense if tab.dense is not None else np.zeros((s + 1, 1))
+    adaptive = isinstance(solver, Dopri5)
+    B, n = x0.shape
+    m = plant.n_inputs
+    T = te.shape[0]
+    out_x = np.full((B, T, n), np.nan)
+    out_u = np.full((B, T, m), np.nan)
+    out_V = np.full((B, T), np.nan)
+    status = np.zeros(B, dtype=np.int64)
+    t_end = np.zeros(B)
+    n_steps = np.zeros(B, dtype=np.int64)
+    n_rej = np.zeros(B, dtype=np.int64)
+    kern.integrate_batch(
+        sys, PP, PC, x0, m, te, t_final,
+        np.ascontiguousarray(tab.c), np.ascontiguousarray(tab.A), np.ascontiguousarray(tab.b),
+        np.ascontiguousarray(e), np.ascontiguousarray(dense), adaptive, tab.dense is not None,
+        tab.error_order,
+        solver.dt if not adaptive else 0.0,
+        solver.rtol if adaptive else 0.0,
+        solver.atol if adaptive else 0.0,
+        (solver.first_step or 0.0) if adaptive else 0.0,
+        solver.max_step if adaptive else np.inf,
+        solver.max_steps if adaptive else np.iinfo(np.int64).max,
+        Ts, bound,
+        out_x, out_u, out_V, status, t_end, n_steps, n_rej,
+    )
+    return Trajectory(
+        t=te, x=out_x, u=out_u, V=out_V, status=status, t_end=t_end, n_steps=n_steps,
+        n_rejected=n_rej, plant=plant, controller=controller, solver=solver,
+        sample_period=None if sample_period is None else Ts,
+    )

@@ -1,0 +1,106 @@
+"""The result of :func:`lasalle.simulate`: batch-first arrays and a per-run status."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class Status(enum.IntEnum):
+    """How one run ended."""
+
+    OK = 0  #: reached ``t_final``
+    DIVERGED = 1  #: a state left ``divergence_bound`` or stopped being finite at ``t_end``
+    STEP_SIZE_TOO_SMALL = 2  #: the adaptive step fell below round-off at ``t_end``
+    MAX_STEPS = 3  #: the solver's ``max_steps`` was used up at ``t_end``
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Sampled closed-loop runs.
+
+    Attributes
+    ----------
+    t : (T,) array
+        Output times [s], shared by every run.
+    x : (B, T, n) array
+        States; rows after a run's ``t_end`` (non-OK runs) are NaN.
+    u : (B, T, m) array
+        Inputs applied at the output times (the held value under a sample period).
+    V : (B, T) array
+        The controller's Lyapunov / storage function along the run.
+    status : (B,) array of :class:`Status` codes
+    t_end : (B,) array
+        Time each run reached: ``t_final`` when OK, else the time it stopped [s].
+    n_steps, n_rejected : (B,) int arrays
+        Accepted and rejected steps per run.
+    plant, controller, solver : the objects simulated
+    sample_period : float or None
+        The digital controller's period [s], or None for continuous feedback.
+    """
+
+    t: NDArray[np.float64]
+    x: NDArray[np.float64]
+    u: NDArray[np.float64]
+    V: NDArray[np.float64]
+    status: NDArray[np.int64]
+    t_end: NDArray[np.float64]
+    n_steps: NDArray[np.int64]
+    n_rejected: NDArray[np.int64]
+    plant: Any
+    controller: Any
+    solver: Any
+    sample_period: float | None = None
+
+    @property
+    def n_runs(self) -> int:
+        """Batch size ``B``."""
+        return int(self.x.shape[0])
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """``(B,)`` True where the run reached ``t_final``."""
+        return self.status == Status.OK
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """``(B, T)`` True where a row holds a computed, finite sample."""
+        return np.all(np.isfinite(self.x), axis=-1)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """CSV column names: ``run, t``, the plant's states, its inputs, ``V``."""
+        return ("run", "t", *self.plant.state_names, *self.plant.input_names, "V")
+
+    def table(self) -> NDArray[np.float64]:
+        """All finite rows as one ``(rows, len(columns))`` array, run by run."""
+        B, T = self.V.shape
+        run = np.broadcast_to(np.arange(B)[:, None, None], (B, T, 1)).astype(np.float64)
+        tt = np.broadcast_to(self.t[None, :, None], (B, T, 1))
+        full = np.concatenate([run, tt, self.x, self.u, self.V[..., None]], axis=-1)
+        keep = np.all(np.isfinite(full), axis=-1)
+        return full[keep]
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the finite rows as CSV with :attr:`columns` as header; return the path.
+
+        Rows after a run stopped are left out, so the file never holds NaN.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        data = self.table()
+        fmt = ["%d"] + ["%.10g"] * (data.shape[1] - 1)
+        np.savetxt(path, data, delimiter=",", header=",".join(self.columns), comments="", fmt=fmt)
+        return path
+
+    def describe_status(self, run: int) -> str:
+        """Human-readable end of run ``run``: 'ok' or 'diverged at t = 3.2 s'."""
+        st = Status(int(self.status[run]))
+        if st is Status.OK:
+            return "ok"
+        return f"{st.name.lower().replace('_', ' ')} at t = {self.t_end[run]:.6g} s"
