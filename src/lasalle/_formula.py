@@ -2,7 +2,7 @@
 
 A formula is a plain function of scalars (or of broadcasting NumPy arrays) that uses only
 arithmetic, tuple returns, calls of other formulas and ``np.<function>`` calls
-(``np.cos``, ``np.sin``, ``np.tanh``, ``np.log``, ``np.sqrt``).  ``@formula`` makes it a lazy
+(``np.cos``, ``np.sin``, ``np.tanh``, ``np.log``, ``np.log1p``, ``np.sqrt``).  ``@formula`` makes it a lazy
 Numba dispatcher: the compiled simulator calls it with floats.  :func:`pure` gives the same
 source as ordinary Python, with its nested formula calls resolved to Python too and ``np``
 bound to the namespace asked for (NumPy for batched arrays, a SymPy namespace for symbolic

@@ -108,7 +108,8 @@ class ArrayFieldsEq:
         out: list[Any] = []
         for f in fields(self):  # type: ignore[arg-type]
             v = getattr(self, f.name)
-            out.append((v.shape, v.tobytes()) if isinstance(v, np.ndarray) else v)
+            # + 0.0 maps -0.0 to 0.0, so equality is numerical, as for float fields
+            out.append((v.shape, (v + 0.0).tobytes()) if isinstance(v, np.ndarray) else v)
         return tuple(out)
 
     def __eq__(self, other: object) -> bool:

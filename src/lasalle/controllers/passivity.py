@@ -144,7 +144,7 @@ def attitude_control(pp, pc, r1, r2, r3, w1, w2, w3):
 @formula
 def attitude_storage(pp, pc, r1, r2, r3, w1, w2, w3):
     """``U = 1/2 omega^T J omega + k1 ln(1 + rho^T rho)`` [J]."""
-    return kinetic_energy(pp, w1, w2, w3) + pc[AK1] * np.log(1.0 + r1 * r1 + r2 * r2 + r3 * r3)
+    return kinetic_energy(pp, w1, w2, w3) + pc[AK1] * np.log1p(r1 * r1 + r2 * r2 + r3 * r3)
 
 
 @formula

@@ -81,7 +81,7 @@ class RigidBody(ArrayFieldsEq):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "J", spd_matrix("J", self.J, 3))
-        if not isinstance(self.kinematics, AttitudeParameters):
+        if isinstance(self.kinematics, type) or not isinstance(self.kinematics, AttitudeParameters):
             raise ParameterError(
                 "kinematics must be an attitude parameter set (ReportRodrigues(), Gibbs() or MRP()); "
                 f"got {self.kinematics!r}"
