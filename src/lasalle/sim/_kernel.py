@@ -1,17 +1,22 @@
 """The compiled batched integrator: one generic explicit Runge-Kutta stepper, run per run.
 
-``integrate_batch`` runs ``B`` closed-loop simulations in parallel (``numba.prange``), each
-with its own parameters and, for adaptive tableaus, its own step sequence.  The method is
-data (``c, A, b, b_err, dense``: see :mod:`lasalle.sim.tableaus`); the system is an integer
-code dispatched in :mod:`lasalle.sim._systems`.  Nothing is allocated inside the step loop.
+``integrate_one`` advances one closed-loop run with its own parameters and, for adaptive
+tableaus, its own step sequence.  The method is data (``c, A, b, b_err, dense``: see
+:mod:`lasalle.sim.tableaus`); the system is an integer code dispatched in
+:mod:`lasalle.sim._systems`.  The entry points ``run_<system>`` pass the system code and the
+tuple lengths as literal constants, so each system is compiled to its own specialised
+machine code in which states and parameters are tuples held in registers; nothing is
+allocated or reference-counted inside the step loop.  The entry points release the GIL, so
+:mod:`lasalle.sim.simulate` runs chunks of a batch on several threads.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from .._formula import JIT_OPTIONS
+from .._formula import INLINE_OPTIONS, JIT_OPTIONS
 from . import _systems as S
 
 OK, DIVERGED, STEP_SIZE_TOO_SMALL, MAX_STEPS = 0, 1, 2, 3
@@ -20,37 +25,37 @@ SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 EPS = 2.220446049250313e-16
 
 
-@njit(**JIT_OPTIONS)
-def _rhs(sys, pp, pc, x, zoh, u_hold, u_work, dx):
+@njit(**INLINE_OPTIONS)
+def _rhs(control, plant, pp, pc, x, zoh, u_hold):
+    """Closed-loop ``f`` at state tuple ``x``: the held input, or the live control law."""
     if zoh:
-        S.plant(sys, pp, x, u_hold, dx)
-    else:
-        S.control(sys, pp, pc, x, u_work)
-        S.plant(sys, pp, x, u_work, dx)
+        return plant(pp, x, u_hold)
+    return plant(pp, x, control(pp, pc, x))
 
 
 @njit(**JIT_OPTIONS)
 def _rms(v, y, y2, rtol, atol):
+    """RMS of ``v / (atol + rtol max(|y|, |y2|))`` (the error norm of scipy's RK45)."""
     acc = 0.0
-    n = v.shape[0]
+    n = len(v)
     for k in range(n):
-        sc = atol + rtol * max(abs(y[k]), abs(y2[k]))
-        r = v[k] / sc
+        r = v[k] / (atol + rtol * max(abs(y[k]), abs(y2[k])))
         acc += r * r
     return np.sqrt(acc / n)
 
 
 @njit(**JIT_OPTIONS)
-def _initial_step(sys, pp, pc, y, f0, zoh, u_hold, u_work, y1, f1, rtol, atol, error_order, t_span):
+def _initial_step(control, plant, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, error_order, t_span):
     """Starting step of Hairer, Norsett & Wanner (1993), sec. II.4 (as in scipy)."""
     d0 = _rms(y, y, y, rtol, atol)
     d1 = _rms(f0, y, y, rtol, atol)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, t_span)
-    for k in range(y.shape[0]):
+    y1 = np.empty(n)
+    for k in range(n):
         y1[k] = y[k] + h0 * f0[k]
-    _rhs(sys, pp, pc, y1, zoh, u_hold, u_work, f1)
-    for k in range(y.shape[0]):
+    f1 = _rhs(control, plant, pp, pc, to_fixed_tuple(y1, n), zoh, u_hold)
+    for k in range(n):
         y1[k] = f1[k] - f0[k]
     d2 = _rms(y1, y, y, rtol, atol) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
@@ -61,62 +66,63 @@ def _initial_step(sys, pp, pc, y, f0, zoh, u_hold, u_work, y1, f1, rtol, atol, e
 
 
 @njit(**JIT_OPTIONS)
-def _emit(j, sys, pp, pc, y, zoh, u_hold, u_work, out_x, out_u, out_V):
+def _emit(control, storage, normalize, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V):
     """Write state ``y`` (normalised copy), its input and V at output row ``j``."""
-    n = y.shape[0]
     for k in range(n):
         out_x[j, k] = y[k]
-    S.normalize(sys, pp, out_x[j])
-    if zoh:
-        for k in range(u_hold.shape[0]):
-            out_u[j, k] = u_hold[k]
-    else:
-        S.control(sys, pp, pc, out_x[j], u_work)
-        for k in range(u_work.shape[0]):
-            out_u[j, k] = u_work[k]
-    out_V[j] = S.storage(sys, pp, pc, out_x[j])
+    normalize(pp, out_x[j])
+    x = to_fixed_tuple(out_x[j], n)
+    u = u_hold if zoh else control(pp, pc, x)
+    for k in range(m):
+        out_u[j, k] = u[k]
+    out_V[j] = storage(pp, pc, x)
 
 
 @njit(**JIT_OPTIONS)
-def integrate_one(
-    sys, pp, pc, x0, m, t_eval, t_final,
-    c, A, b, e, dense, adaptive, has_dense, error_order,
-    dt, rtol, atol, first_step, max_step, max_steps, Ts, bound,
-    out_x, out_u, out_V,
-):
-    """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected)."""
-    n = x0.shape[0]
+def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final, method, settings, out_x, out_u, out_V):
+    """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected).
+
+    ``control, plant, storage, normalize`` are the system's functions from ``_systems``;
+    ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
+    ``method = (c, A, b, b_err, dense)``; ``settings = (adaptive, has_dense, error_order, dt,
+    rtol, atol, first_step, max_step, max_steps, Ts, bound)``.
+    """
+    c, A, b, e, dense = method
+    adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound = settings
+    literally(n)
+    literally(m)
+    literally(NP)
+    literally(NC)
+    pp = to_fixed_tuple(pp_row, NP)
+    pc = to_fixed_tuple(pc_row, NC)
     s = b.shape[0]
     T = t_eval.shape[0]
     K = np.empty((s + 1, n))
     y = x0.copy()
     y_new = np.empty(n)
     y_stage = np.empty(n)
-    err = np.empty(n)
-    u_hold = np.zeros(m)
-    u_next = np.zeros(m)
-    u_work = np.zeros(m)
     zoh = Ts > 0.0
 
-    S.normalize(sys, pp, y)
-    if zoh:
-        S.control(sys, pp, pc, y, u_hold)
+    normalize(pp, y)
+    u_hold = control(pp, pc, to_fixed_tuple(y, n))
     k_sample = 1
     next_sample = Ts if zoh else np.inf
-    _rhs(sys, pp, pc, y, zoh, u_hold, u_work, K[0])
+    f = _rhs(control, plant, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+    for k in range(n):
+        K[0, k] = f[k]
 
     t = 0.0
     j = 0
     while j < T and t_eval[j] <= 0.0:
-        _emit(j, sys, pp, pc, y, zoh, u_hold, u_work, out_x, out_u, out_V)
+        _emit(control, storage, normalize, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V)
         j += 1
 
     if adaptive:
         if first_step > 0.0:
             h = first_step
         else:
-            h = _initial_step(sys, pp, pc, y, K[0], zoh, u_hold, u_work, y_stage, err,
-                              rtol, atol, error_order, min(t_final, next_sample))
+            h = _initial_step(control, plant, n, pp, pc, y, K[0], zoh, u_hold, rtol, atol, error_order,
+                              min(t_final, next_sample))
     else:
         h = dt
     h = min(h, max_step)
@@ -141,21 +147,27 @@ def integrate_one(
                 for q in range(i):
                     acc += A[i, q] * K[q, k]
                 y_stage[k] = y[k] + h_use * acc
-            _rhs(sys, pp, pc, y_stage, zoh, u_hold, u_work, K[i])
+            f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
+            for k in range(n):
+                K[i, k] = f[k]
         for k in range(n):
             acc = 0.0
             for q in range(s):
                 acc += b[q] * K[q, k]
             y_new[k] = y[k] + h_use * acc
-        _rhs(sys, pp, pc, y_new, zoh, u_hold, u_work, K[s])
+        f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+        for k in range(n):
+            K[s, k] = f[k]
 
         if adaptive:
+            acc2 = 0.0
             for k in range(n):
                 acc = 0.0
                 for q in range(s + 1):
                     acc += e[q] * K[q, k]
-                err[k] = h_use * acc
-            en = _rms(err, y, y_new, rtol, atol)
+                r = h_use * acc / (atol + rtol * max(abs(y[k]), abs(y_new[k])))
+                acc2 += r * r
+            en = np.sqrt(acc2 / n)
             if not (en <= 1.0):  # also catches nan
                 factor = MIN_FACTOR
                 if np.isfinite(en):
@@ -191,12 +203,12 @@ def integrate_one(
                     for q in range(s + 1):
                         poly = 0.0
                         pw = theta
-                        for r in range(d):
-                            poly += dense[q, r] * pw
+                        for r_ in range(d):
+                            poly += dense[q, r_] * pw
                             pw *= theta
                         acc += K[q, k] * poly
                     y_stage[k] = y[k] + h_use * acc
-            else:
+            else:  # cubic Hermite between the step's ends
                 t2 = theta * theta
                 t3 = t2 * theta
                 h00 = 2.0 * t3 - 3.0 * t2 + 1.0
@@ -205,23 +217,23 @@ def integrate_one(
                 h11 = t3 - t2
                 for k in range(n):
                     y_stage[k] = h00 * y[k] + h10 * h_use * K[0, k] + h01 * y_new[k] + h11 * h_use * K[s, k]
-            _emit(j, sys, pp, pc, y_stage, zoh, u_hold, u_work, out_x, out_u, out_V)
+            _emit(control, storage, normalize, n, m, j, pp, pc, y_stage, zoh, u_hold, out_x, out_u, out_V)
             j += 1
 
-        changed = S.normalize(sys, pp, y_new)
+        changed = normalize(pp, y_new)
         hit_sample = zoh and clipped and t_bound == next_sample
         if hit_sample:
-            S.control(sys, pp, pc, y_new, u_next)
-            for k in range(m):
-                u_hold[k] = u_next[k]
+            u_hold = control(pp, pc, to_fixed_tuple(y_new, n))
             k_sample += 1
             next_sample = k_sample * Ts
         while j < T and t_eval[j] <= t_new + tol_t:
-            _emit(j, sys, pp, pc, y_new, zoh, u_hold, u_work, out_x, out_u, out_V)
+            _emit(control, storage, normalize, n, m, j, pp, pc, y_new, zoh, u_hold, out_x, out_u, out_V)
             j += 1
 
         if changed or hit_sample:
-            _rhs(sys, pp, pc, y_new, zoh, u_hold, u_work, K[0])
+            f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+            for k in range(n):
+                K[0, k] = f[k]
         else:
             for k in range(n):
                 K[0, k] = K[s, k]
@@ -247,22 +259,42 @@ def integrate_one(
     return status, t, n_steps, n_rejected
 
 
-@njit(parallel=True, **JIT_OPTIONS)
-def integrate_batch(
-    sys, PP, PC, X0, m, t_eval, t_final,
-    c, A, b, e, dense, adaptive, has_dense, error_order,
-    dt, rtol, atol, first_step, max_step, max_steps, Ts, bound,
-    out_x, out_u, out_V, status, t_end, n_steps, n_rejected,
-):
-    """Run ``integrate_one`` for every row of ``X0`` in parallel, writing into the outputs."""
-    for i in prange(X0.shape[0]):
+@njit(**JIT_OPTIONS)
+def _run_range(control, plant, storage, normalize, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+    """Integrate runs ``lo <= i < hi`` of the batch into ``outputs``."""
+    out_x, out_u, out_V, status, t_end, n_steps, n_rejected = outputs
+    for i in range(lo, hi):
         st, te, ns, nr = integrate_one(
-            sys, PP[i], PC[i], X0[i], m, t_eval, t_final,
-            c, A, b, e, dense, adaptive, has_dense, error_order,
-            dt, rtol, atol, first_step, max_step, max_steps, Ts, bound,
-            out_x[i], out_u[i], out_V[i],
+            control, plant, storage, normalize, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final, method, settings, out_x[i], out_u[i], out_V[i]
         )
         status[i] = st
         t_end[i] = te
         n_steps[i] = ns
         n_rejected[i] = nr
+
+
+# One entry point per system: its four functions, then the literals (n states, m inputs, plant
+# parameters, controller parameters), checked by the tests against ENTRY_SHAPES, the plants
+# and the controllers.  Literals, not module constants: only literals reach the callee as
+# compile-time constants.
+@njit(**JIT_OPTIONS)
+def run_two_link(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+    """``_run_range`` for TwoLinkArm under PassivityArm."""
+    _run_range(S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_normalize, 4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+
+
+@njit(**JIT_OPTIONS)
+def run_scalar_arm(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+    """``_run_range`` for ScalarArm under BacksteppingScalarArm."""
+    _run_range(S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_normalize, 3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+
+
+@njit(**JIT_OPTIONS)
+def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+    """``_run_range`` for RigidBody under PassivityAttitude."""
+    _run_range(S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_normalize, 6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+
+
+ENTRY_POINTS = {S.TWO_LINK: run_two_link, S.SCALAR_ARM: run_scalar_arm, S.RIGID_BODY: run_rigid_body}
+#: (n states, m inputs, plant parameters, controller parameters) behind each entry point.
+ENTRY_SHAPES = {S.TWO_LINK: (4, 2, 9, 7), S.SCALAR_ARM: (3, 1, 2, 3), S.RIGID_BODY: (6, 3, 20, 3)}

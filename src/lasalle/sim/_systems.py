@@ -1,14 +1,20 @@
-"""Closed-loop glue for the compiled simulator: one integer code per (plant, controller) pair.
+"""Closed-loop glue for the compiled simulator: four functions per (plant, controller) pair.
 
-These functions only move numbers between the state/input arrays and the formulas of
-:mod:`lasalle.plants` and :mod:`lasalle.controllers`; no physics is written here.
+For each system, ``<sys>_control(pp, pc, x) -> u``, ``<sys>_plant(pp, x, u) -> dx``,
+``<sys>_storage(pp, pc, x) -> V`` and ``<sys>_normalize(pp, x_array) -> changed`` only route
+numbers between tuples and the formulas of :mod:`lasalle.plants` and
+:mod:`lasalle.controllers`; no physics is written here.  States, inputs and parameters are
+tuples (values, not arrays), so the compiled inner loop does no reference counting.  The
+kernel receives these functions as arguments, so each system is compiled on its own.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from numba import njit
 
-from .._formula import formula
+from .._formula import INLINE_OPTIONS
+
+glue = njit(**INLINE_OPTIONS)
 from ..controllers import backstepping as bs
 from ..controllers import passivity as ps
 from ..kinematics import attitude as att
@@ -19,50 +25,76 @@ from ..plants import two_link as tl
 TWO_LINK, SCALAR_ARM, RIGID_BODY = 0, 1, 2
 
 
-@formula
-def control(sys, pp, pc, x, u):
-    """Write the control law's output for state ``x`` into ``u``."""
-    if sys == TWO_LINK:
-        u[0], u[1] = ps.arm_control(pp, pc, x[0], x[1], x[2], x[3])
-    elif sys == SCALAR_ARM:
-        u[0] = bs.backstepping_control(pp, pc, x[0], x[1], x[2])
-    else:
-        u[0], u[1], u[2] = ps.attitude_control(pp, pc, x[0], x[1], x[2], x[3], x[4], x[5])
+@glue
+def no_normalize(pp, x):
+    """States of this system have a single representative: nothing to do."""
+    return False
 
 
-@formula
-def plant(sys, pp, x, u, dx):
-    """Write the plant's ``f(x, u)`` into ``dx``."""
-    if sys == TWO_LINK:
-        dx[0] = x[2]
-        dx[1] = x[3]
-        dx[2], dx[3] = tl.acceleration(pp, x[0], x[1], x[2], x[3], u[0], u[1])
-    elif sys == SCALAR_ARM:
-        dx[0] = x[1]
-        dx[1] = sa.acceleration(pp, x[0], x[1], x[2])
-        dx[2] = u[0]
-    else:
-        dx[0], dx[1], dx[2] = att.rho_dot(int(pp[rb.KIN]), x[0], x[1], x[2], x[3], x[4], x[5])
-        dx[3], dx[4], dx[5] = rb.omega_dot(pp, x[3], x[4], x[5], u[0], u[1], u[2])
+# --- two-link arm under PassivityArm ----------------------------------------------------------
+@glue
+def two_link_control(pp, pc, x):
+    """``u`` of :class:`PassivityArm`."""
+    return ps.arm_control(pp, pc, x[0], x[1], x[2], x[3])
 
 
-@formula
-def storage(sys, pp, pc, x):
-    """The controller's Lyapunov / storage function at ``x``."""
-    if sys == TWO_LINK:
-        return ps.arm_storage(pp, pc, x[0], x[1], x[2], x[3])
-    if sys == SCALAR_ARM:
-        return bs.backstepping_lyapunov(pp, pc, x[0], x[1], x[2])
+@glue
+def two_link_plant(pp, x, u):
+    """``f(x, u)`` of :class:`TwoLinkArm`."""
+    a1, a2 = tl.acceleration(pp, x[0], x[1], x[2], x[3], u[0], u[1])
+    return (x[2], x[3], a1, a2)
+
+
+@glue
+def two_link_storage(pp, pc, x):
+    """``V`` of :class:`PassivityArm`."""
+    return ps.arm_storage(pp, pc, x[0], x[1], x[2], x[3])
+
+
+# --- scalar arm under BacksteppingScalarArm ---------------------------------------------------
+@glue
+def scalar_arm_control(pp, pc, x):
+    """``(tau,)`` of :class:`BacksteppingScalarArm`."""
+    return (bs.backstepping_control(pp, pc, x[0], x[1], x[2]),)
+
+
+@glue
+def scalar_arm_plant(pp, x, u):
+    """``f(x, tau)`` of :class:`ScalarArm`."""
+    return (x[1], sa.acceleration(pp, x[0], x[1], x[2]), u[0])
+
+
+@glue
+def scalar_arm_storage(pp, pc, x):
+    """``V1`` of :class:`BacksteppingScalarArm`."""
+    return bs.backstepping_lyapunov(pp, pc, x[0], x[1], x[2])
+
+
+# --- rigid body under PassivityAttitude -------------------------------------------------------
+@glue
+def rigid_body_control(pp, pc, x):
+    """``u`` of :class:`PassivityAttitude`."""
+    return ps.attitude_control(pp, pc, x[0], x[1], x[2], x[3], x[4], x[5])
+
+
+@glue
+def rigid_body_plant(pp, x, u):
+    """``f(x, u)`` of :class:`RigidBody`."""
+    r1, r2, r3 = att.rho_dot(int(pp[rb.KIN]), x[0], x[1], x[2], x[3], x[4], x[5])
+    w1, w2, w3 = rb.omega_dot(pp, x[3], x[4], x[5], u[0], u[1], u[2])
+    return (r1, r2, r3, w1, w2, w3)
+
+
+@glue
+def rigid_body_storage(pp, pc, x):
+    """``U`` of :class:`PassivityAttitude`."""
     return ps.attitude_storage(pp, pc, x[0], x[1], x[2], x[3], x[4], x[5])
 
 
-@formula
-def normalize(sys, pp, x):
-    """Map ``x`` to its preferred representative in place; True if it changed.
-
-    Only the MRP set with shadow switching does anything: ``s -> -s / |s|^2`` when ``|s| > 1``.
-    """
-    if sys == RIGID_BODY and pp[rb.SHADOW] == 1.0:
+@glue
+def rigid_body_normalize(pp, x):
+    """MRP shadow switching, in place: ``s -> -s / |s|^2`` when ``|s| > 1``; True if switched."""
+    if pp[rb.SHADOW] == 1.0:
         s2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
         if s2 > 1.0:
             x[0] = -x[0] / s2
@@ -70,6 +102,3 @@ def normalize(sys, pp, x):
             x[2] = -x[2] / s2
             return True
     return False
-
-
-_ = np  # formulas reference np only through the modules above

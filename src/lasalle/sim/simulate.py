@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -133,6 +135,23 @@ def _check_x0(x0: ArrayLike, n: int) -> NDArray[np.float64]:
     return np.ascontiguousarray(a)
 
 
+def _in_threads(work, B: int, threads: int | None = None) -> None:
+    """Call ``work(lo, hi)`` over chunks of ``range(B)`` on a thread pool.
+
+    The compiled entry points release the GIL, so the chunks run truly in parallel.  Chunks
+    are small (about 8 per thread) so that runs of unequal length balance out.
+    """
+    threads = threads or os.cpu_count() or 1
+    if B < 2 * threads or threads == 1:
+        work(0, B)
+        return
+    n_chunks = min(B, 8 * threads)
+    edges = np.linspace(0, B, n_chunks + 1).astype(int)
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        for f in [pool.submit(work, int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:])]:
+            f.result()
+
+
 def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound) -> Trajectory:
     from . import _kernel as kern
 
@@ -175,11 +194,9 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
     t_end = np.zeros(B)
     n_steps = np.zeros(B, dtype=np.int64)
     n_rej = np.zeros(B, dtype=np.int64)
-    kern.integrate_batch(
-        sys, PP, PC, x0, m, te, t_final,
-        np.ascontiguousarray(tab.c), np.ascontiguousarray(tab.A), np.ascontiguousarray(tab.b),
-        np.ascontiguousarray(e), np.ascontiguousarray(dense), adaptive, tab.dense is not None,
-        tab.error_order,
+    method = tuple(np.ascontiguousarray(a) for a in (tab.c, tab.A, tab.b, e, dense))
+    settings = (
+        adaptive, tab.dense is not None, tab.error_order,
         solver.dt if not adaptive else 0.0,
         solver.rtol if adaptive else 0.0,
         solver.atol if adaptive else 0.0,
@@ -187,8 +204,10 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
         solver.max_step if adaptive else np.inf,
         solver.max_steps if adaptive else np.iinfo(np.int64).max,
         Ts, bound,
-        out_x, out_u, out_V, status, t_end, n_steps, n_rej,
     )
+    outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej)
+    entry = kern.ENTRY_POINTS[sys]
+    _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs), B)
     return Trajectory(
         t=te, x=out_x, u=out_u, V=out_V, status=status, t_end=t_end, n_steps=n_steps,
         n_rejected=n_rej, plant=plant, controller=controller, solver=solver,
