@@ -6,6 +6,7 @@ from .controllers import BacksteppingLaw as BacksteppingLaw
 from .controllers import BacksteppingScalarArm as BacksteppingScalarArm
 from .controllers import PassivityArm as PassivityArm
 from .controllers import PassivityAttitude as PassivityAttitude
+from .controllers import ZeroInput as ZeroInput
 from .errors import LasalleError as LasalleError
 from .errors import ParameterError as ParameterError
 from .kinematics import MRP as MRP

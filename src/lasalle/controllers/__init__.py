@@ -7,3 +7,4 @@ from .backstepping import BacksteppingScalarArm as BacksteppingScalarArm
 from .passivity import AttitudeLaw as AttitudeLaw
 from .passivity import PassivityArm as PassivityArm
 from .passivity import PassivityAttitude as PassivityAttitude
+from .open_loop import ZeroInput as ZeroInput

@@ -28,7 +28,7 @@ class Plant(Protocol):
 class Controller(Protocol):
     """A state-feedback law that carries its Lyapunov / storage function."""
 
-    plant_type: ClassVar[type]
+    plant_type: ClassVar[type | tuple[type, ...]]
 
     def params(self) -> NDArray[np.float64]: ...
 
@@ -47,8 +47,9 @@ def check_plant(controller: Any, plant: Any) -> None:
     IncompatibleSystemError
         With both type names.
     """
-    if not isinstance(plant, controller.plant_type):
+    types = controller.plant_type if isinstance(controller.plant_type, tuple) else (controller.plant_type,)
+    if not isinstance(plant, types):
+        names = " or ".join(t.__name__ for t in types)
         raise IncompatibleSystemError(
-            f"{type(controller).__name__} controls a {controller.plant_type.__name__}; "
-            f"got plant {type(plant).__name__}"
+            f"{type(controller).__name__} controls a {names}; got plant {type(plant).__name__}"
         )

@@ -36,6 +36,12 @@ def coriolis(p, q, dq):
 
 
 @formula
+def kinetic_energy(p, q, dq):
+    """``1/2 m(q) dq^2`` [J]."""
+    return 0.5 * mass(p, q) * dq * dq
+
+
+@formula
 def acceleration(p, q, dq, xi):
     """``ddq = (xi - c(q, dq) dq) / m(q)`` [rad/s^2]."""
     return (xi - coriolis(p, q, dq) * dq) / mass(p, q)
@@ -94,8 +100,10 @@ class ScalarArm:
 
     def energy(self, q: ArrayLike, dq: ArrayLike) -> NDArray[np.float64]:
         """Kinetic energy ``1/2 m(q) dq^2`` [J] (the model has no potential)."""
-        dq = np.asarray(dq, dtype=np.float64)
-        return 0.5 * self.mass(q) * dq * dq
+        return np.asarray(
+            pure(kinetic_energy)(self.params(), np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)),
+            dtype=np.float64,
+        )
 
     def dynamics(self, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
         """``f(x, tau)``: ``x (..., 3), u (..., 1) -> (..., 3)``."""

@@ -61,6 +61,14 @@ def potential(p, q1, q2):
 
 
 @formula
+def total_energy(p, q1, q2, dq1, dq2):
+    """``1/2 dq^T M(q) dq + P(q)`` [J]."""
+    m11, m12, m22 = mass_matrix_entries(p, q2)
+    kinetic = 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
+    return kinetic + potential(p, q1, q2)
+
+
+@formula
 def acceleration(p, q1, q2, dq1, dq2, u1, u2):
     """Joint accelerations ``(ddq1, ddq2)`` [rad/s^2] from ``M ddq = u - C dq - D dq - g``."""
     m11, m12, m22 = mass_matrix_entries(p, q2)
@@ -139,9 +147,8 @@ class TwoLinkArm(ArrayFieldsEq):
         """Total mechanical energy ``1/2 dq^T M dq + P(q)``: ``(..., 2), (..., 2) -> (...)`` [J]."""
         q = np.asarray(q, dtype=np.float64)
         dq = np.asarray(dq, dtype=np.float64)
-        M = self.mass_matrix(q)
-        kinetic = 0.5 * np.einsum("...i,...ij,...j->...", dq, M, dq)
-        return kinetic + pure(potential)(self.params(), q[..., 0], q[..., 1])
+        e = pure(total_energy)(self.params(), q[..., 0], q[..., 1], dq[..., 0], dq[..., 1])
+        return np.asarray(e, dtype=np.float64)
 
     def dynamics(self, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
         """State derivative ``f(x, u)``: ``x (..., 4), u (..., 2) -> (..., 4)``."""

@@ -295,6 +295,41 @@ def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, output
     _run_range(S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_normalize, 6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
-ENTRY_POINTS = {S.TWO_LINK: run_two_link, S.SCALAR_ARM: run_scalar_arm, S.RIGID_BODY: run_rigid_body}
+@njit(**JIT_OPTIONS)
+def run_two_link_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+    """``_run_range`` for TwoLinkArm under ZeroInput."""
+    _run_range(S.zero_two, S.two_link_plant, S.two_link_energy, S.no_normalize, 4, 2, 9, 1,
+               lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+
+
+@njit(**JIT_OPTIONS)
+def run_scalar_arm_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+    """``_run_range`` for ScalarArm under ZeroInput."""
+    _run_range(S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_normalize, 3, 1, 2, 1,
+               lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+
+
+@njit(**JIT_OPTIONS)
+def run_rigid_body_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+    """``_run_range`` for RigidBody under ZeroInput."""
+    _run_range(S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_normalize, 6, 3, 20, 1,
+               lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+
+
+ENTRY_POINTS = {
+    S.TWO_LINK: run_two_link,
+    S.SCALAR_ARM: run_scalar_arm,
+    S.RIGID_BODY: run_rigid_body,
+    S.TWO_LINK_FREE: run_two_link_free,
+    S.SCALAR_ARM_FREE: run_scalar_arm_free,
+    S.RIGID_BODY_FREE: run_rigid_body_free,
+}
 #: (n states, m inputs, plant parameters, controller parameters) behind each entry point.
-ENTRY_SHAPES = {S.TWO_LINK: (4, 2, 9, 7), S.SCALAR_ARM: (3, 1, 2, 3), S.RIGID_BODY: (6, 3, 20, 3)}
+ENTRY_SHAPES = {
+    S.TWO_LINK: (4, 2, 9, 7),
+    S.SCALAR_ARM: (3, 1, 2, 3),
+    S.RIGID_BODY: (6, 3, 20, 3),
+    S.TWO_LINK_FREE: (4, 2, 9, 1),
+    S.SCALAR_ARM_FREE: (3, 1, 2, 1),
+    S.RIGID_BODY_FREE: (6, 3, 20, 1),
+}

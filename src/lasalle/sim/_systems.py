@@ -102,3 +102,43 @@ def rigid_body_normalize(pp, x):
             x[2] = -x[2] / s2
             return True
     return False
+
+
+# --- every plant under ZeroInput (u = 0, V = the plant's energy) ------------------------------
+TWO_LINK_FREE, SCALAR_ARM_FREE, RIGID_BODY_FREE = 3, 4, 5
+
+
+@glue
+def zero_two(pp, pc, x):
+    """``u = 0`` for two inputs."""
+    return (0.0, 0.0)
+
+
+@glue
+def zero_one(pp, pc, x):
+    """``u = 0`` for one input."""
+    return (0.0,)
+
+
+@glue
+def zero_three(pp, pc, x):
+    """``u = 0`` for three inputs."""
+    return (0.0, 0.0, 0.0)
+
+
+@glue
+def two_link_energy(pp, pc, x):
+    """Total mechanical energy of :class:`TwoLinkArm`."""
+    return tl.total_energy(pp, x[0], x[1], x[2], x[3])
+
+
+@glue
+def scalar_arm_energy(pp, pc, x):
+    """Kinetic energy of :class:`ScalarArm`."""
+    return sa.kinetic_energy(pp, x[0], x[1])
+
+
+@glue
+def rigid_body_energy(pp, pc, x):
+    """Rotational kinetic energy of :class:`RigidBody`."""
+    return rb.kinetic_energy(pp, x[3], x[4], x[5])

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import finite_scalar
-from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude
+from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude, ZeroInput
 from ..controllers._base import check_plant
 from ..errors import IncompatibleSystemError, ParameterError, ShapeError
 from ..plants import RigidBody, ScalarArm, TwoLinkArm
@@ -22,10 +22,14 @@ from .trajectory import Trajectory
 #: Number of output points of an adaptive run when ``t_eval`` is not given.
 DEFAULT_OUTPUT_POINTS = 1001
 
+#: Compiled closed loops by (controller type, plant type).
 _SYSTEMS = {
-    PassivityArm: (TwoLinkArm, S.TWO_LINK),
-    BacksteppingScalarArm: (ScalarArm, S.SCALAR_ARM),
-    PassivityAttitude: (RigidBody, S.RIGID_BODY),
+    (PassivityArm, TwoLinkArm): S.TWO_LINK,
+    (BacksteppingScalarArm, ScalarArm): S.SCALAR_ARM,
+    (PassivityAttitude, RigidBody): S.RIGID_BODY,
+    (ZeroInput, TwoLinkArm): S.TWO_LINK_FREE,
+    (ZeroInput, ScalarArm): S.SCALAR_ARM_FREE,
+    (ZeroInput, RigidBody): S.RIGID_BODY_FREE,
 }
 
 
@@ -37,14 +41,13 @@ def system_code(plant: Any, controller: Any) -> int:
     IncompatibleSystemError
         If the controller is not one of lasalle's or is paired with the wrong plant.
     """
-    entry = _SYSTEMS.get(type(controller))
-    if entry is None:
-        names = ", ".join(c.__name__ for c in _SYSTEMS)
+    if type(controller) not in {c for c, _ in _SYSTEMS}:
+        names = ", ".join(sorted({c.__name__ for c, _ in _SYSTEMS}))
         raise IncompatibleSystemError(
             f"simulate runs the compiled closed loops of {names}; got controller {type(controller).__name__}"
         )
     check_plant(controller, plant)
-    return entry[1]
+    return _SYSTEMS[(type(controller), type(plant))]
 
 
 def default_t_eval(t_final: float, solver: Solver) -> NDArray[np.float64]:

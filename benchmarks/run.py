@@ -1,0 +1,149 @@
+"""Speed and accuracy of the batched simulator against baselines measured in the same run.
+
+Run with ``make bench`` (or ``python benchmarks/run.py [--runs N]``).  Prints runs per second
+of 10-s two-link closed-loop runs at rtol 1e-6 (atol 1e-9, outputs every 1 s) for
+
+* lasalle.simulate (compiled, batched, all cores),
+* a per-trajectory ``scipy.integrate.solve_ivp`` (RK45) loop with a hand-written NumPy-free
+  right-hand side (the fastest plain-Python baseline),
+* python-control's ``input_output_response`` on an ``nlsys`` (if ``control`` is installed),
+
+their ratios, the agreement of the final states, and the time to a first result in a fresh
+process with a cold and with a warm Numba cache.  Targets (issue 2): >= 12 000 runs/s, >= 200x
+the solve_ivp loop, first result < 3 s warm and < 10 s cold.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+import lasalle as L
+
+T_FINAL = 10.0
+RTOL, ATOL = 1e-6, 1e-9
+T_EVAL = np.linspace(0.0, T_FINAL, 11)
+
+
+def initial_states(n: int, seed: int = 0) -> np.ndarray:
+    """Joint angles uniform in [-pi, pi]^2, at rest."""
+    rng = np.random.default_rng(seed)
+    x0 = np.zeros((n, 4))
+    x0[:, :2] = rng.uniform(-np.pi, np.pi, (n, 2))
+    return x0
+
+
+def python_rhs(arm: L.TwoLinkArm, ctrl: L.PassivityArm):
+    """The closed loop written by hand in plain Python floats (what a user would write)."""
+    m1, m2, l1, l2, g = arm.m1, arm.m2, arm.l1, arm.l2, arm.g
+    D = arm.D
+    Kp = ctrl.Kp
+    k1 = ctrl.k1
+    qr1, qr2 = ctrl.q_ref
+
+    def f(t, x):
+        q1, q2, dq1, dq2 = x
+        c2, s2 = math.cos(q2), math.sin(q2)
+        m22 = m2 * l2 * l2
+        m12 = m22 + m2 * l1 * l2 * c2
+        m11 = (m1 + m2) * l1 * l1 + m22 + 2 * m2 * l1 * l2 * c2
+        h = m2 * l1 * l2 * s2
+        g2 = m2 * g * l2 * math.cos(q1 + q2)
+        g1 = (m1 + m2) * g * l1 * math.cos(q1) + g2
+        e1, e2 = q1 - qr1, q2 - qr2
+        u1 = g1 - Kp[0, 0] * e1 - Kp[0, 1] * e2 - k1 * math.tanh(dq1)
+        u2 = g2 - Kp[1, 0] * e1 - Kp[1, 1] * e2 - k1 * math.tanh(dq2)
+        r1 = u1 + h * dq2 * dq1 + h * (dq1 + dq2) * dq2 - D[0, 0] * dq1 - D[0, 1] * dq2 - g1
+        r2 = u2 - h * dq1 * dq1 - D[1, 0] * dq1 - D[1, 1] * dq2 - g2
+        det = m11 * m22 - m12 * m12
+        return [dq1, dq2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det]
+
+    return f
+
+
+def bench_lasalle(x0: np.ndarray) -> tuple[float, np.ndarray]:
+    arm, ctrl = L.TwoLinkArm(), L.PassivityArm()
+    L.simulate(arm, ctrl, x0[:8], T_FINAL, t_eval=T_EVAL)  # compile / load the cache
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        tr = L.simulate(arm, ctrl, x0, T_FINAL, solver=L.Dopri5(rtol=RTOL, atol=ATOL), t_eval=T_EVAL)
+        best = min(best, time.perf_counter() - t0)
+    assert np.all(tr.ok), "benchmark runs must all succeed"
+    return len(x0) / best, tr.x[:, -1]
+
+
+def bench_solve_ivp(x0: np.ndarray) -> tuple[float, np.ndarray]:
+    from scipy.integrate import solve_ivp
+
+    f = python_rhs(L.TwoLinkArm(), L.PassivityArm())
+    t0 = time.perf_counter()
+    finals = [solve_ivp(f, (0, T_FINAL), xi, rtol=RTOL, atol=ATOL, t_eval=T_EVAL).y[:, -1] for xi in x0]
+    return len(x0) / (time.perf_counter() - t0), np.array(finals)
+
+
+def bench_python_control(x0: np.ndarray) -> float | None:
+    try:
+        import control as ct
+    except ImportError:
+        return None
+    f = python_rhs(L.TwoLinkArm(), L.PassivityArm())
+    sys_ = ct.nlsys(lambda t, x, u, params: f(t, x), None, inputs=0, states=4, outputs=4)
+    t0 = time.perf_counter()
+    for xi in x0:
+        ct.input_output_response(sys_, T_EVAL, 0, X0=xi, solve_ivp_kwargs=dict(rtol=RTOL, atol=ATOL))
+    return len(x0) / (time.perf_counter() - t0)
+
+
+_FIRST_RESULT = (
+    "import time; t0 = time.perf_counter(); import lasalle as L; "
+    "L.simulate(L.TwoLinkArm(), L.PassivityArm(), [[1.0, 2.0, 0.0, 0.0]], 10.0); "
+    "print(time.perf_counter() - t0)"
+)
+
+
+def first_result_times() -> tuple[float, float]:
+    """Seconds to a first result in a fresh process: cold cache, then warm."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        times = []
+        for _ in range(2):
+            out = subprocess.run([sys.executable, "-c", _FIRST_RESULT], env=env, capture_output=True, text=True,
+                                 check=True)
+            times.append(float(out.stdout.strip().splitlines()[-1]))
+    return times[0], times[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=10_000, help="runs in the lasalle batch")
+    ap.add_argument("--baseline-runs", type=int, default=40, help="runs timed for the solve_ivp loop")
+    args = ap.parse_args()
+
+    x0 = initial_states(args.runs)
+    print(f"two-link arm, {T_FINAL:g} s per run, Dopri5 rtol {RTOL:g} atol {ATOL:g}, {os.cpu_count()} cores")
+    cold, warm = first_result_times()
+    print(f"first result in a fresh process: cold cache {cold:.1f} s (target < 10), warm {warm:.2f} s (target < 3)")
+    rate, finals = bench_lasalle(x0)
+    nb = min(args.baseline_runs, args.runs)
+    rate_ivp, finals_ivp = bench_solve_ivp(x0[:nb])
+    err = np.abs(finals[:nb] - finals_ivp).max()
+    print(f"lasalle.simulate        {rate:10.0f} runs/s   (target >= 12000)")
+    print(f"solve_ivp loop (RK45)   {rate_ivp:10.1f} runs/s   ratio {rate / rate_ivp:7.0f}x (target >= 200x)")
+    print(f"  max |final state difference| over {nb} runs: {err:.2e} (same method and tolerances)")
+    rate_ct = bench_python_control(x0[: max(1, nb // 4)])
+    if rate_ct is None:
+        print("python-control          not installed (pip install control) - skipped")
+    else:
+        print(f"python-control          {rate_ct:10.1f} runs/s   ratio {rate / rate_ct:7.0f}x")
+
+
+if __name__ == "__main__":
+    main()
