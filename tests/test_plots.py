@@ -123,3 +123,15 @@ def test_figures_do_not_use_pyplot_state(two_link, tmp_path):
     pdf = save_figure(fig, tmp_path / "a.pdf")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert pdf.read_bytes()[:5] == b"%PDF-"
+
+
+@pytest.mark.parametrize(
+    "plant, x0",
+    [(L.TwoLinkArm(), [1, 2, 0, 0]), (L.ScalarArm(), [1, 0.5, 0]), (L.RigidBody(), [0.1, 0, 0, 0.01, 0.02, 0])],
+    ids=["two-link", "scalar-arm", "rigid-body"],
+)
+def test_open_loop_runs_plot_with_energy_axis(plant, x0):
+    tr = L.simulate(plant, L.ZeroInput(), [x0], 0.5, solver=FAST)
+    fig = plot_trajectory(tr)
+    assert _labels(fig)[-1] == "energy V [J]"
+    assert "ZeroInput" in fig.get_suptitle() and "ZeroInput" in fig.get_supxlabel()

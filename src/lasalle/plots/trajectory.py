@@ -18,7 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude
+from ..controllers import BacksteppingLaw, BacksteppingScalarArm, PassivityArm, PassivityAttitude
 from ..errors import IncompatibleSystemError, ParameterError
 from ..plants import RigidBody, ScalarArm, TwoLinkArm
 from ..sim import Status, Trajectory
@@ -56,22 +56,27 @@ def _V(tr: Trajectory) -> NDArray[np.float64]:
 def _two_link_panels(tr: Trajectory) -> tuple[Panel, ...]:
     return (
         Panel(ylabel="joint angle q [rad]", names=("$q_1$", "$q_2$"), values=_x(0, 2),
-              reference=lambda t: tuple(t.controller.q_ref)),
+              reference=lambda t: tuple(t.controller.q_ref) if isinstance(t.controller, PassivityArm) else ()),
         Panel(ylabel="joint rate $\\dot q$ [rad/s]", names=("$\\dot q_1$", "$\\dot q_2$"), values=_x(2, 4),
               reference=lambda t: (0.0, 0.0)),
         Panel(ylabel="torque u [N m]", names=("$u_1$", "$u_2$"), values=_u(0, 2),
-              reference=lambda t: tuple(t.plant.gravity(t.controller.q_ref))),
-        Panel(ylabel="storage V [J]", names=("V",), values=_V, log=True),
+              reference=lambda t: tuple(t.plant.gravity(t.controller.q_ref))
+              if isinstance(t.controller, PassivityArm) else ()),
+        Panel(ylabel="storage V [J]" if isinstance(tr.controller, PassivityArm) else "energy V [J]",
+              names=("V",), values=_V, log=True),
     )
 
 
 def _scalar_arm_panels(tr: Trajectory) -> tuple[Panel, ...]:
     return (
-        Panel(ylabel="angle q [rad]", names=("q",), values=_x(0, 1), reference=lambda t: (t.controller.q_ref,)),
+        Panel(ylabel="angle q [rad]", names=("q",), values=_x(0, 1),
+              reference=lambda t: (t.controller.q_ref,) if isinstance(t.controller, BacksteppingScalarArm) else ()),
         Panel(ylabel="rate $\\dot q$ [rad/s]", names=("$\\dot q$",), values=_x(1, 2)),
         Panel(ylabel="actuator torque $\\xi$ [N m]", names=("$\\xi$",), values=_x(2, 3)),
         Panel(ylabel="torque rate $\\tau = \\dot\\xi$ [N m/s]", names=("$\\tau$",), values=_u(0, 1)),
-        Panel(ylabel="$V_1$ [mixed units]", names=("$V_1$",), values=_V, log=True),
+        Panel(ylabel="$V_1$ [mixed units]", names=("$V_1$",), values=_V, log=True)
+        if isinstance(tr.controller, BacksteppingScalarArm)
+        else Panel(ylabel="energy V [J]", names=("V",), values=_V, log=True),
     )
 
 
@@ -84,7 +89,8 @@ def _rigid_body_panels(tr: Trajectory) -> tuple[Panel, ...]:
               values=_x(3, 6), reference=lambda t: (0.0,)),
         Panel(ylabel="torque u [N m]", names=("$u_1$", "$u_2$", "$u_3$"), values=_u(0, 3),
               reference=lambda t: (0.0,)),
-        Panel(ylabel="storage U [J]", names=("U",), values=_V, log=True),
+        Panel(ylabel="storage U [J]" if isinstance(tr.controller, PassivityAttitude) else "energy V [J]",
+              names=("U",) if isinstance(tr.controller, PassivityAttitude) else ("V",), values=_V, log=True),
     )
 
 
@@ -145,24 +151,39 @@ def system_title(traj: Trajectory) -> str:
         return f"{plant_title(traj)}, backstepping law '{c.law.value}'"
     if isinstance(c, PassivityAttitude):
         return f"{plant_title(traj)}, passivity law '{c.law.value}'"
-    raise IncompatibleSystemError(f"no title for controller {type(c).__name__}")
+    return f"{plant_title(traj)}, {type(c).__name__}"
 
 
 def parameters_line(traj: Trajectory) -> str:
-    """The plant and controller parameters with their units, for a caption."""
+    """The plant and controller parameters with their units, for a caption.
+
+    Raises
+    ------
+    IncompatibleSystemError
+        If the plant is not one of lasalle's.
+    """
     p, c = traj.plant, traj.controller
-    if isinstance(c, PassivityArm):
-        return (
+    if isinstance(p, TwoLinkArm):
+        plant = (
             f"m1 = {p.m1:g} kg, m2 = {p.m2:g} kg, l1 = {p.l1:g} m, l2 = {p.l2:g} m, g = {p.g:g} m/s², "
-            f"D = {_fmt_matrix(p.D)} N m s/rad; Kp = {_fmt_matrix(c.Kp)} N m/rad, k1 = {c.k1:g} N m, "
-            f"q_ref = {_fmt_vec(c.q_ref)} rad"
+            f"D = {_fmt_matrix(p.D)} N m s/rad"
         )
-    if isinstance(c, BacksteppingScalarArm):
-        k = f", k = {c.k:g} 1/s" if c.law.value == "lyapunov" else ""
-        return f"p1 = {p.p1:g} kg m², p3 = {p.p3:g} kg m²; q_ref = {c.q_ref:g} rad{k}"
-    if isinstance(c, PassivityAttitude):
-        return f"J = {_fmt_matrix(p.J)} kg m²; k1 = {c.k1:g} N m, k2 = {c.k2:g} N m"
-    raise IncompatibleSystemError(f"no parameter line for controller {type(c).__name__}")
+    elif isinstance(p, ScalarArm):
+        plant = f"p1 = {p.p1:g} kg m², p3 = {p.p3:g} kg m²"
+    elif isinstance(p, RigidBody):
+        plant = f"J = {_fmt_matrix(p.J)} kg m²"
+    else:
+        raise IncompatibleSystemError(f"no parameter line for plant {type(p).__name__}")
+    if isinstance(c, PassivityArm):
+        ctrl = f"Kp = {_fmt_matrix(c.Kp)} N m/rad, k1 = {c.k1:g} N m, q_ref = {_fmt_vec(c.q_ref)} rad"
+    elif isinstance(c, BacksteppingScalarArm):
+        k = f", k = {c.k:g} 1/s" if c.law is BacksteppingLaw.LYAPUNOV else ""
+        ctrl = f"q_ref = {c.q_ref:g} rad{k}"
+    elif isinstance(c, PassivityAttitude):
+        ctrl = f"k1 = {c.k1:g} N m, k2 = {c.k2:g} N m"
+    else:
+        ctrl = type(c).__name__
+    return f"{plant}; {ctrl}"
 
 
 def integration_line(traj: Trajectory) -> str:
