@@ -11,7 +11,11 @@ checks), so that no formula is ever written twice.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import types
+from collections.abc import Iterable
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -24,6 +28,48 @@ JIT_OPTIONS: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
 INLINE_OPTIONS: dict[str, Any] = dict(JIT_OPTIONS, inline="always")
 
 formula = njit(**JIT_OPTIONS)
+
+
+@functools.lru_cache(maxsize=1)
+def source_digest() -> str:
+    """SHA-256 of every source file of the package (memoised: the files do not change under us)."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def discard_stale_cache(dispatchers: Iterable[Any]) -> None:
+    """Delete Numba's cached machine code of ``dispatchers`` if any package source changed.
+
+    Numba invalidates a cached function only when *its own* file changes, but the kernels
+    inline formulas from other files.  The cache directory of each entry point therefore
+    carries a stamp named after :func:`source_digest`; when the stamp is missing, the cached
+    ``.nbi``/``.nbc`` files of that module are removed, so they are recompiled from the
+    current sources.  Failing to clean (a read-only directory) leaves Numba's own behaviour.
+    """
+    digest = source_digest()
+    for d in dispatchers:
+        cache = getattr(d, "_cache", None)
+        path = getattr(cache, "_cache_path", None)
+        if path is None:
+            continue
+        folder = Path(path)
+        stamp = folder / f"lasalle-{digest}.stamp"
+        if stamp.exists():
+            continue
+        module = d.py_func.__module__.rsplit(".", 1)[-1]
+        try:
+            for old in folder.glob(f"{module}.*.nb[ic]"):
+                old.unlink(missing_ok=True)
+            for old in folder.glob("lasalle-*.stamp"):
+                old.unlink(missing_ok=True)
+            folder.mkdir(parents=True, exist_ok=True)
+            stamp.touch()
+        except OSError:
+            continue
 
 
 def pure(f: Any, namespace: Any = np) -> Callable[..., Any]:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._formula import discard_stale_cache
 from .._validate import finite_scalar
 from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude, ZeroInput
 from ..controllers._base import check_plant
@@ -209,6 +210,7 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
         Ts, bound,
     )
     outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej)
+    discard_stale_cache(kern.ENTRY_POINTS.values())
     entry = kern.ENTRY_POINTS[sys]
     _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs), B)
     return Trajectory(
