@@ -30,12 +30,17 @@ INLINE_OPTIONS: dict[str, Any] = dict(JIT_OPTIONS, inline="always")
 formula = njit(**JIT_OPTIONS)
 
 
+#: Subpackages whose modules define ``@formula`` or kernel code.
+COMPILED_PACKAGES = ("plants", "controllers", "kinematics", "sim")
+
+
 @functools.lru_cache(maxsize=1)
 def source_digest() -> str:
-    """SHA-256 of every source file of the package (memoised: the files do not change under us)."""
+    """SHA-256 of the sources that compiled code is made from (memoised per process)."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
+    files = [root / "_formula.py"] + [p for d in COMPILED_PACKAGES for p in (root / d).rglob("*.py")]
+    for path in sorted(files):
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
