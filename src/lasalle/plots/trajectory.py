@@ -320,7 +320,7 @@ def plot_comparison(trajs: Mapping[str, Trajectory], *, title: str | None = None
     return fig
 
 
-def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
+def save_figure(fig: Figure, path: str | Path, *, dpi: int = 100) -> Path:
     """Write ``fig`` to ``path`` (format from the suffix), creating parent folders; return it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
