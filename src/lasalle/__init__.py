@@ -21,5 +21,7 @@ from .sim import Euler as Euler
 from .sim import Status as Status
 from .sim import Trajectory as Trajectory
 from .sim import simulate as simulate
+from .verify import Certificate as Certificate
+from .verify import verify as verify
 
 __version__ = "0.1.0"
