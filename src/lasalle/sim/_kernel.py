@@ -65,12 +65,41 @@ def _initial_step(control, plant, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, err
     return min(100.0 * h0, h1, t_span)
 
 
+@njit(**INLINE_OPTIONS)
+def _interpolate(theta, y, y_new, K, h, has_dense, dense, s, n, out):
+    """State at ``t + theta h`` inside the step just taken, into ``out``.
+
+    The tableau's continuous extension when it has one, else the cubic Hermite interpolant
+    of the step's ends (values ``y, y_new``, slopes ``K[0], K[s]``).
+    """
+    if has_dense:
+        d = dense.shape[1]
+        for k in range(n):
+            acc = 0.0
+            for q in range(s + 1):
+                poly = 0.0
+                pw = theta
+                for r_ in range(d):
+                    poly += dense[q, r_] * pw
+                    pw *= theta
+                acc += K[q, k] * poly
+            out[k] = y[k] + h * acc
+    else:
+        t2 = theta * theta
+        t3 = t2 * theta
+        h00 = 2.0 * t3 - 3.0 * t2 + 1.0
+        h10 = t3 - 2.0 * t2 + theta
+        h01 = -2.0 * t3 + 3.0 * t2
+        h11 = t3 - t2
+        for k in range(n):
+            out[k] = h00 * y[k] + h10 * h * K[0, k] + h01 * y_new[k] + h11 * h * K[s, k]
+
+
 @njit(**JIT_OPTIONS)
-def _emit(control, storage, normalize, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V):
-    """Write state ``y`` (normalised copy), its input and V at output row ``j``."""
+def _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V):
+    """Write state ``y``, its input and V at output row ``j``."""
     for k in range(n):
         out_x[j, k] = y[k]
-    normalize(pp, out_x[j])
     x = to_fixed_tuple(out_x[j], n)
     u = u_hold if zoh else control(pp, pc, x)
     for k in range(m):
@@ -79,10 +108,10 @@ def _emit(control, storage, normalize, n, m, j, pp, pc, y, zoh, u_hold, out_x, o
 
 
 @njit(**JIT_OPTIONS)
-def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final, method, settings, out_x, out_u, out_V):
+def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final, method, settings, out_x, out_u, out_V):
     """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected).
 
-    ``control, plant, storage, normalize`` are the system's functions from ``_systems``;
+    ``control, plant, storage, event, switch`` are the system's functions from ``_systems``;
     ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
     ``method = (c, A, b, b_err, dense)``; ``settings = (adaptive, has_dense, error_order, dt,
     rtol, atol, first_step, max_step, max_steps, Ts, bound)``.
@@ -103,7 +132,8 @@ def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_r
     y_stage = np.empty(n)
     zoh = Ts > 0.0
 
-    normalize(pp, y)
+    if event(pp, to_fixed_tuple(y, n)) < 0.0:
+        switch(pp, y)
     u_hold = control(pp, pc, to_fixed_tuple(y, n))
     k_sample = 1
     next_sample = Ts if zoh else np.inf
@@ -114,7 +144,7 @@ def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_r
     t = 0.0
     j = 0
     while j < T and t_eval[j] <= 0.0:
-        _emit(control, storage, normalize, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V)
+        _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V)
         j += 1
 
     if adaptive:
@@ -131,6 +161,8 @@ def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_r
     n_steps = 0
     n_rejected = 0
     rejected_last = False
+    event_step = False
+    h_resume = h
     en = 0.0
     while t < t_final:
         t_bound = min(t_final, next_sample)
@@ -175,6 +207,7 @@ def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_r
                 h = h_use * factor
                 n_rejected += 1
                 rejected_last = True
+                event_step = False
                 if h < 10.0 * EPS * max(abs(t), 1e-3):
                     status = STEP_SIZE_TOO_SMALL
                     break
@@ -192,42 +225,43 @@ def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_r
             t = t_new
             break
 
+        # An event (g from >= 0 to < 0) inside the step: retake the step so that it ends at
+        # the crossing, located by bisection on the step's interpolant; switch there.
+        if not event_step and event(pp, to_fixed_tuple(y_new, n)) < 0.0:
+            lo_, hi_ = 0.0, 1.0
+            for _ in range(60):
+                mid = 0.5 * (lo_ + hi_)
+                _interpolate(mid, y, y_new, K, h_use, has_dense, dense, s, n, y_stage)
+                if event(pp, to_fixed_tuple(y_stage, n)) < 0.0:
+                    hi_ = mid
+                else:
+                    lo_ = mid
+                if hi_ - lo_ <= 1e-15:
+                    break
+            h_resume = h
+            h = hi_ * h_use
+            event_step = True
+            n_rejected += 1
+            continue
+
         # Outputs strictly inside the step: interpolate the step just taken.
         tol_t = 1e-9 * h_use
         while j < T and t_eval[j] < t_new - tol_t:
-            theta = (t_eval[j] - t) / h_use
-            if has_dense:
-                d = dense.shape[1]
-                for k in range(n):
-                    acc = 0.0
-                    for q in range(s + 1):
-                        poly = 0.0
-                        pw = theta
-                        for r_ in range(d):
-                            poly += dense[q, r_] * pw
-                            pw *= theta
-                        acc += K[q, k] * poly
-                    y_stage[k] = y[k] + h_use * acc
-            else:  # cubic Hermite between the step's ends
-                t2 = theta * theta
-                t3 = t2 * theta
-                h00 = 2.0 * t3 - 3.0 * t2 + 1.0
-                h10 = t3 - 2.0 * t2 + theta
-                h01 = -2.0 * t3 + 3.0 * t2
-                h11 = t3 - t2
-                for k in range(n):
-                    y_stage[k] = h00 * y[k] + h10 * h_use * K[0, k] + h01 * y_new[k] + h11 * h_use * K[s, k]
-            _emit(control, storage, normalize, n, m, j, pp, pc, y_stage, zoh, u_hold, out_x, out_u, out_V)
+            _interpolate((t_eval[j] - t) / h_use, y, y_new, K, h_use, has_dense, dense, s, n, y_stage)
+            _emit(control, storage, n, m, j, pp, pc, y_stage, zoh, u_hold, out_x, out_u, out_V)
             j += 1
 
-        changed = normalize(pp, y_new)
+        changed = event_step
+        if event_step:
+            switch(pp, y_new)
+            event_step = False
         hit_sample = zoh and clipped and t_bound == next_sample
         if hit_sample:
             u_hold = control(pp, pc, to_fixed_tuple(y_new, n))
             k_sample += 1
             next_sample = k_sample * Ts
         while j < T and t_eval[j] <= t_new + tol_t:
-            _emit(control, storage, normalize, n, m, j, pp, pc, y_new, zoh, u_hold, out_x, out_u, out_V)
+            _emit(control, storage, n, m, j, pp, pc, y_new, zoh, u_hold, out_x, out_u, out_V)
             j += 1
 
         if changed or hit_sample:
@@ -251,21 +285,28 @@ def integrate_one(control, plant, storage, normalize, n, m, NP, NC, pp_row, pc_r
                 factor = min(1.0, factor)
             rejected_last = False
             h_prop = h_use * factor
-            h = max(h, h_prop) if clipped else h_prop
+            if changed:
+                h = max(h_resume, h_prop)
+            elif clipped:
+                h = max(h, h_prop)
+            else:
+                h = h_prop
             h = min(h, max_step)
             if n_steps + n_rejected >= max_steps and t < t_final:
                 status = MAX_STEPS
                 break
+        else:
+            h = dt  # back to the fixed step after a step shortened to an event
     return status, t, n_steps, n_rejected
 
 
 @njit(**JIT_OPTIONS)
-def _run_range(control, plant, storage, normalize, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def _run_range(control, plant, storage, event, switch, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """Integrate runs ``lo <= i < hi`` of the batch into ``outputs``."""
     out_x, out_u, out_V, status, t_end, n_steps, n_rejected = outputs
     for i in range(lo, hi):
         st, te, ns, nr = integrate_one(
-            control, plant, storage, normalize, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final, method, settings, out_x[i], out_u[i], out_V[i]
+            control, plant, storage, event, switch, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final, method, settings, out_x[i], out_u[i], out_V[i]
         )
         status[i] = st
         t_end[i] = te
@@ -280,39 +321,39 @@ def _run_range(control, plant, storage, normalize, n, m, NP, NC, lo, hi, PP, PC,
 @njit(**JIT_OPTIONS)
 def run_two_link(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for TwoLinkArm under PassivityArm."""
-    _run_range(S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_normalize, 4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_event, S.no_switch, 4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_scalar_arm(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for ScalarArm under BacksteppingScalarArm."""
-    _run_range(S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_normalize, 3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_event, S.no_switch, 3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for RigidBody under PassivityAttitude."""
-    _run_range(S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_normalize, 6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_event, S.rigid_body_switch, 6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_two_link_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for TwoLinkArm under ZeroInput."""
-    _run_range(S.zero_two, S.two_link_plant, S.two_link_energy, S.no_normalize, 4, 2, 9, 1,
+    _run_range(S.zero_two, S.two_link_plant, S.two_link_energy, S.no_event, S.no_switch, 4, 2, 9, 1,
                lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_scalar_arm_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for ScalarArm under ZeroInput."""
-    _run_range(S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_normalize, 3, 1, 2, 1,
+    _run_range(S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_event, S.no_switch, 3, 1, 2, 1,
                lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_rigid_body_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for RigidBody under ZeroInput."""
-    _run_range(S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_normalize, 6, 3, 20, 1,
+    _run_range(S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_event, S.rigid_body_switch, 6, 3, 20, 1,
                lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 

@@ -1,11 +1,17 @@
 """Closed-loop glue for the compiled simulator: four functions per (plant, controller) pair.
 
 For each system, ``<sys>_control(pp, pc, x) -> u``, ``<sys>_plant(pp, x, u) -> dx``,
-``<sys>_storage(pp, pc, x) -> V`` and ``<sys>_normalize(pp, x_array) -> changed`` only route
+``<sys>_storage(pp, pc, x) -> V``, ``<sys>_event(pp, x) -> g`` and ``<sys>_switch(pp, x_array)``
+only route
 numbers between tuples and the formulas of :mod:`lasalle.plants` and
 :mod:`lasalle.controllers`; no physics is written here.  States, inputs and parameters are
 tuples (values, not arrays), so the compiled inner loop does no reference counting.  The
 kernel receives these functions as arguments, so each system is compiled on its own.
+
+Events: a system whose state representation must change during a run (MRP shadow sets)
+defines ``g = <sys>_event(pp, x)``, positive inside the preferred set; the kernel ends a step
+where ``g`` crosses zero and applies ``<sys>_switch`` there, so a control law that uses the
+representation switches at the crossing, not at the end of an arbitrary step.
 """
 
 from __future__ import annotations
@@ -13,8 +19,6 @@ from __future__ import annotations
 from numba import njit
 
 from .._formula import INLINE_OPTIONS
-
-glue = njit(**INLINE_OPTIONS)
 from ..controllers import backstepping as bs
 from ..controllers import passivity as ps
 from ..kinematics import attitude as att
@@ -22,13 +26,22 @@ from ..plants import rigid_body as rb
 from ..plants import scalar_arm as sa
 from ..plants import two_link as tl
 
+#: Glue is inlined into the kernel at Numba-IR level, so no call boundary is left in the loop.
+glue = njit(**INLINE_OPTIONS)
+
 TWO_LINK, SCALAR_ARM, RIGID_BODY = 0, 1, 2
 
 
 @glue
-def no_normalize(pp, x):
-    """States of this system have a single representative: nothing to do."""
-    return False
+def no_event(pp, x):
+    """States of this system have a single representation: never an event."""
+    return 1.0
+
+
+@glue
+def no_switch(pp, x):
+    """Nothing to switch."""
+    return None
 
 
 # --- two-link arm under PassivityArm ----------------------------------------------------------
@@ -92,16 +105,20 @@ def rigid_body_storage(pp, pc, x):
 
 
 @glue
-def rigid_body_normalize(pp, x):
-    """MRP shadow switching, in place: ``s -> -s / |s|^2`` when ``|s| > 1``; True if switched."""
+def rigid_body_event(pp, x):
+    """``1 - |s|^2`` for MRP with shadow switching (switch where it becomes negative), else 1."""
     if pp[rb.SHADOW] == 1.0:
-        s2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
-        if s2 > 1.0:
-            x[0] = -x[0] / s2
-            x[1] = -x[1] / s2
-            x[2] = -x[2] / s2
-            return True
-    return False
+        return 1.0 - (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    return 1.0
+
+
+@glue
+def rigid_body_switch(pp, x):
+    """The MRP shadow set, in place: ``s -> -s / |s|^2`` (the same attitude)."""
+    s2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+    x[0] = -x[0] / s2
+    x[1] = -x[1] / s2
+    x[2] = -x[2] / s2
 
 
 # --- every plant under ZeroInput (u = 0, V = the plant's energy) ------------------------------

@@ -171,13 +171,21 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
         if Ts > t_final:
             raise ParameterError(f"sample_period must be <= t_final = {t_final}; got {Ts}")
     bound = finite_scalar("divergence_bound", divergence_bound, positive=True)
+    outside = np.where(np.any(np.abs(x0) > bound, axis=1))[0]
+    if outside.size:
+        raise ParameterError(
+            f"x0 rows {outside[:10].tolist()} already lie outside divergence_bound = {bound:g}; "
+            "raise divergence_bound or start inside it"
+        )
     if t_eval is None:
         te = default_t_eval(t_final, solver)
     else:
         te = np.array(t_eval, dtype=np.float64)
         if te.ndim != 1 or te.size == 0:
             raise ShapeError(f"t_eval must be a non-empty 1-D array of times; got shape {te.shape}")
-        if not np.all(np.isfinite(te)) or te[0] < 0 or te[-1] > t_final * (1 + 1e-12):
+        if not np.all(np.isfinite(te)):
+            raise ParameterError(f"t_eval must be finite; entries {np.where(~np.isfinite(te))[0][:10].tolist()} are not")
+        if te[0] < 0 or te[-1] > t_final * (1 + 1e-12):
             raise ParameterError(f"t_eval must lie in [0, t_final = {t_final}]; got [{te.min()}, {te.max()}]")
         if np.any(np.diff(te) <= 0):
             raise ParameterError("t_eval must be strictly increasing")
@@ -198,7 +206,8 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
     t_end = np.zeros(B)
     n_steps = np.zeros(B, dtype=np.int64)
     n_rej = np.zeros(B, dtype=np.int64)
-    method = tuple(np.ascontiguousarray(a) for a in (tab.c, tab.A, tab.b, e, dense))
+    # Writable copies: one array type for every tableau, so each system compiles once.
+    method = tuple(np.array(a, dtype=np.float64, order="C") for a in (tab.c, tab.A, tab.b, e, dense))
     settings = (
         adaptive, tab.dense is not None, tab.error_order,
         solver.dt if not adaptive else 0.0,
