@@ -53,6 +53,20 @@ def arm_storage_rate(pp, pc, q1, q2, dq1, dq2):
     return -ddq - pc[K1] * (dq1 * np.tanh(dq1) + dq2 * np.tanh(dq2))
 
 
+@formula
+def arm_supply(pp, pc, q1, q2, dq1, dq2, u1, u2):
+    """Supply rate ``nu^T y`` of the modified dynamics: ``nu = u - g(q) + Kp e``, ``y = dq`` [W].
+
+    ``V_dot = nu^T dq - dq^T D dq <= nu^T dq`` for any input ``u``.
+    """
+    g1, g2 = tl.gravity_entries(pp, q1, q2)
+    e1 = q1 - pc[QR1]
+    e2 = q2 - pc[QR2]
+    nu1 = u1 - g1 + pc[KP11] * e1 + pc[KP12] * e2
+    nu2 = u2 - g2 + pc[KP21] * e1 + pc[KP22] * e2
+    return nu1 * dq1 + nu2 * dq2
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class PassivityArm(ArrayFieldsEq):
     """Passivity-based set-point law for :class:`~lasalle.plants.TwoLinkArm`.
@@ -107,6 +121,14 @@ class PassivityArm(ArrayFieldsEq):
         """Analytic ``dV/dt`` along the closed loop: ``x (..., 4) -> (...)`` [W]."""
         return np.asarray(self._call(arm_storage_rate, plant, x))
 
+    def supply(self, plant: TwoLinkArm, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
+        """Supply rate ``nu^T dq`` with ``nu = u - g(q) + Kp e``: ``(..., 4), (..., 2) -> (...)`` [W]."""
+        check_plant(self, plant)
+        x = np.asarray(x, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        return np.asarray(pure(arm_supply)(plant.params(), self.params(), *(x[..., i] for i in range(4)),
+                                           u[..., 0], u[..., 1]))
+
 
 # ---------------------------------------------------------------------------------------------
 # Attitude:  u = -k2 tanh(omega) - (dW/drho H(rho))^T,  W = k1 ln(1 + rho^T rho)
@@ -151,6 +173,14 @@ def attitude_storage(pp, pc, r1, r2, r3, w1, w2, w3):
 def attitude_storage_rate(pp, pc, r1, r2, r3, w1, w2, w3):
     """``U_dot = omega^T (u + H^T grad W)`` [W]; ``-k2 omega^T tanh(omega)`` for the derived law."""
     u1, u2, u3 = attitude_control(pp, pc, r1, r2, r3, w1, w2, w3)
+    gw = 2.0 * pc[AK1] / (1.0 + r1 * r1 + r2 * r2 + r3 * r3)
+    h1, h2, h3 = h_transpose_times(int(pp[KIN]), r1, r2, r3, gw * r1, gw * r2, gw * r3)
+    return w1 * (u1 + h1) + w2 * (u2 + h2) + w3 * (u3 + h3)
+
+
+@formula
+def attitude_supply(pp, pc, r1, r2, r3, w1, w2, w3, u1, u2, u3):
+    """Supply rate ``nu^T omega`` with ``nu = u + H^T grad W`` [W]; ``U_dot`` equals it for any ``u``."""
     gw = 2.0 * pc[AK1] / (1.0 + r1 * r1 + r2 * r2 + r3 * r3)
     h1, h2, h3 = h_transpose_times(int(pp[KIN]), r1, r2, r3, gw * r1, gw * r2, gw * r3)
     return w1 * (u1 + h1) + w2 * (u2 + h2) + w3 * (u3 + h3)
@@ -213,3 +243,11 @@ class PassivityAttitude:
     def V_dot(self, plant: RigidBody, x: ArrayLike) -> NDArray[np.float64]:
         """Analytic ``dU/dt`` along the closed loop: ``x (..., 6) -> (...)`` [W]."""
         return np.asarray(self._call(attitude_storage_rate, plant, x))
+
+    def supply(self, plant: RigidBody, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
+        """Supply rate ``nu^T omega``, ``nu = u + H^T grad W``: ``(..., 6), (..., 3) -> (...)`` [W]."""
+        check_plant(self, plant)
+        x = np.asarray(x, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        return np.asarray(pure(attitude_supply)(plant.params(), self.params(), *(x[..., i] for i in range(6)),
+                                                *(u[..., i] for i in range(3))))

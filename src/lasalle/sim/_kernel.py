@@ -95,6 +95,13 @@ def _interpolate(theta, y, y_new, K, h, has_dense, dense, s, n, out):
             out[k] = h00 * y[k] + h10 * h * K[0, k] + h01 * y_new[k] + h11 * h * K[s, k]
 
 
+@njit(**INLINE_OPTIONS)
+def _supply_at(control, supply, pp, pc, x, zoh, u_hold):
+    """Supply rate ``nu^T y`` at state tuple ``x`` under the input actually applied."""
+    u = u_hold if zoh else control(pp, pc, x)
+    return supply(pp, pc, x, u)
+
+
 @njit(**JIT_OPTIONS)
 def _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V):
     """Write state ``y``, its input and V at output row ``j``."""
@@ -108,16 +115,25 @@ def _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V
 
 
 @njit(**JIT_OPTIONS)
-def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final, method, settings, out_x, out_u, out_V):
+def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final,
+                  method, settings, out_x, out_u, out_V, out_S, mon):
     """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected).
 
-    ``control, plant, storage, event, switch`` are the system's functions from ``_systems``;
-    ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
+    ``control, plant, storage, event, switch, supply`` are the system's functions from
+    ``_systems``; ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
     ``method = (c, A, b, b_err, dense)``; ``settings = (adaptive, has_dense, error_order, dt,
-    rtol, atol, first_step, max_step, max_steps, Ts, bound)``.
+    rtol, atol, first_step, max_step, max_steps, Ts, bound, monitor)``.
+
+    With ``monitor``, every accepted step also checks the storage function: a rise of ``V``
+    over one step beyond the step's tolerance ``|V(y_new + err) - V(y_new)|`` (``err`` the
+    local error estimate; ``h (k_s - k_0) / 2`` for fixed-step methods) is counted, and the
+    passivity inequality ``V(t) - V(0) <= S(t) + sum of tolerances`` is checked with
+    ``S = int nu^T y dt`` integrated by the method's own quadrature of the stage supplies.
+    ``out_S`` gets ``S`` at the output times (cubic Hermite within a step); ``mon`` gets
+    ``[largest rise excess, its time, rises counted, smallest passivity margin, its time]``.
     """
     c, A, b, e, dense = method
-    adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound = settings
+    adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound, monitor = settings
     literally(n)
     literally(m)
     literally(NP)
@@ -130,6 +146,8 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
     y = x0.copy()
     y_new = np.empty(n)
     y_stage = np.empty(n)
+    err = np.zeros(n)
+    Wq = np.zeros(s)  # supply rate at the stages of the current step
     zoh = Ts > 0.0
 
     if event(pp, to_fixed_tuple(y, n)) < 0.0:
@@ -143,8 +161,21 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
 
     t = 0.0
     j = 0
+    S_cum = 0.0
+    tol_cum = 0.0
+    V0 = storage(pp, pc, to_fixed_tuple(y, n))
+    V_old = V0
+    rise_max = -np.inf
+    t_rise = np.nan
+    n_rise = 0
+    margin_min = np.inf
+    t_margin = np.nan
+    if monitor:
+        Wq[0] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
     while j < T and t_eval[j] <= 0.0:
         _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V)
+        if monitor:
+            out_S[j] = 0.0
         j += 1
 
     if adaptive:
@@ -182,6 +213,8 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
             f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
             for k in range(n):
                 K[i, k] = f[k]
+            if monitor:
+                Wq[i] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
         for k in range(n):
             acc = 0.0
             for q in range(s):
@@ -197,7 +230,8 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
                 acc = 0.0
                 for q in range(s + 1):
                     acc += e[q] * K[q, k]
-                r = h_use * acc / (atol + rtol * max(abs(y[k]), abs(y_new[k])))
+                err[k] = h_use * acc
+                r = err[k] / (atol + rtol * max(abs(y[k]), abs(y_new[k])))
                 acc2 += r * r
             en = np.sqrt(acc2 / n)
             if not (en <= 1.0):  # also catches nan
@@ -244,13 +278,58 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
             n_rejected += 1
             continue
 
+        S_step = 0.0
+        W_end = 0.0
+        if monitor:
+            for q in range(s):
+                S_step += b[q] * Wq[q]
+            S_step *= h_use
+            W_end = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+
         # Outputs strictly inside the step: interpolate the step just taken.
         tol_t = 1e-9 * h_use
         while j < T and t_eval[j] < t_new - tol_t:
-            _interpolate((t_eval[j] - t) / h_use, y, y_new, K, h_use, has_dense, dense, s, n, y_stage)
+            theta = (t_eval[j] - t) / h_use
+            _interpolate(theta, y, y_new, K, h_use, has_dense, dense, s, n, y_stage)
             _emit(control, storage, n, m, j, pp, pc, y_stage, zoh, u_hold, out_x, out_u, out_V)
+            if monitor:  # cubic Hermite from S and its rate at the step's ends
+                t2 = theta * theta
+                t3 = t2 * theta
+                out_S[j] = (S_cum + (-2.0 * t3 + 3.0 * t2) * S_step
+                            + h_use * ((t3 - 2.0 * t2 + theta) * Wq[0] + (t3 - t2) * W_end))
             j += 1
 
+        if monitor:
+            if not adaptive:
+                for k in range(n):
+                    err[k] = 0.5 * h_use * (K[s, k] - K[0, k])
+            V_new = storage(pp, pc, to_fixed_tuple(y_new, n))
+            for k in range(n):
+                y_stage[k] = y_new[k] + err[k]
+            tol_step = abs(storage(pp, pc, to_fixed_tuple(y_stage, n)) - V_new)
+            tol_step += 8.0 * EPS * max(abs(V_new), abs(V_old))
+            excess = (V_new - V_old) - tol_step
+            if excess > 0.0:
+                n_rise += 1
+                if excess > rise_max:
+                    rise_max = excess
+                    t_rise = t_new
+            # The quadrature's own error: the embedded weights' difference, or for fixed-step
+            # methods the trapezoid-minus-rectangle gap.
+            if adaptive:
+                quad = e[s] * W_end
+                for q in range(s):
+                    quad += e[q] * Wq[q]
+                quad_err = abs(h_use * quad)
+            else:
+                quad_err = 0.5 * h_use * abs(W_end - Wq[0])
+            S_cum += S_step
+            tol_cum += tol_step + quad_err + 8.0 * EPS * abs(S_step)
+            margin = S_cum + tol_cum - (V_new - V0)
+            if margin < margin_min:
+                margin_min = margin
+                t_margin = t_new
+            V_old = V_new
         changed = event_step
         if event_step:
             switch(pp, y_new)
@@ -262,6 +341,8 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
             next_sample = k_sample * Ts
         while j < T and t_eval[j] <= t_new + tol_t:
             _emit(control, storage, n, m, j, pp, pc, y_new, zoh, u_hold, out_x, out_u, out_V)
+            if monitor:
+                out_S[j] = S_cum
             j += 1
 
         if changed or hit_sample:
@@ -275,6 +356,8 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
             y[k] = y_new[k]
         t = t_new
         n_steps += 1
+        if monitor:
+            Wq[0] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
 
         if adaptive:
             if en == 0.0:
@@ -297,16 +380,23 @@ def integrate_one(control, plant, storage, event, switch, n, m, NP, NC, pp_row, 
                 break
         else:
             h = dt  # back to the fixed step after a step shortened to an event
+    if monitor:
+        mon[0] = rise_max
+        mon[1] = t_rise
+        mon[2] = n_rise
+        mon[3] = margin_min
+        mon[4] = t_margin
     return status, t, n_steps, n_rejected
 
 
 @njit(**JIT_OPTIONS)
-def _run_range(control, plant, storage, event, switch, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """Integrate runs ``lo <= i < hi`` of the batch into ``outputs``."""
-    out_x, out_u, out_V, status, t_end, n_steps, n_rejected = outputs
+    out_x, out_u, out_V, status, t_end, n_steps, n_rejected, out_S, mon = outputs
     for i in range(lo, hi):
         st, te, ns, nr = integrate_one(
-            control, plant, storage, event, switch, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final, method, settings, out_x[i], out_u[i], out_V[i]
+            control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
+            method, settings, out_x[i], out_u[i], out_V[i], out_S[i], mon[i]
         )
         status[i] = st
         t_end[i] = te
@@ -321,39 +411,41 @@ def _run_range(control, plant, storage, event, switch, n, m, NP, NC, lo, hi, PP,
 @njit(**JIT_OPTIONS)
 def run_two_link(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for TwoLinkArm under PassivityArm."""
-    _run_range(S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_event, S.no_switch, 4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_event, S.no_switch, S.two_link_supply, 4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_scalar_arm(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for ScalarArm under BacksteppingScalarArm."""
-    _run_range(S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_event, S.no_switch, 3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_event, S.no_switch, S.no_supply, 3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for RigidBody under PassivityAttitude."""
-    _run_range(S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_event, S.rigid_body_switch, 6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_event, S.rigid_body_switch,
+               S.rigid_body_supply, 6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_two_link_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for TwoLinkArm under ZeroInput."""
-    _run_range(S.zero_two, S.two_link_plant, S.two_link_energy, S.no_event, S.no_switch, 4, 2, 9, 1,
+    _run_range(S.zero_two, S.two_link_plant, S.two_link_energy, S.no_event, S.no_switch, S.two_link_free_supply, 4, 2, 9, 1,
                lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_scalar_arm_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for ScalarArm under ZeroInput."""
-    _run_range(S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_event, S.no_switch, 3, 1, 2, 1,
+    _run_range(S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_event, S.no_switch, S.scalar_arm_free_supply, 3, 1, 2, 1,
                lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 
 @njit(**JIT_OPTIONS)
 def run_rigid_body_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for RigidBody under ZeroInput."""
-    _run_range(S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_event, S.rigid_body_switch, 6, 3, 20, 1,
+    _run_range(S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_event, S.rigid_body_switch,
+               S.rigid_body_free_supply, 6, 3, 20, 1,
                lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
 
 

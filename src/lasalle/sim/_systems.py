@@ -16,6 +16,7 @@ representation switches at the crossing, not at the end of an arbitrary step.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from .._formula import INLINE_OPTIONS
@@ -159,3 +160,40 @@ def scalar_arm_energy(pp, pc, x):
 def rigid_body_energy(pp, pc, x):
     """Rotational kinetic energy of :class:`RigidBody`."""
     return rb.kinetic_energy(pp, x[3], x[4], x[5])
+
+
+# --- supply rates nu^T y for the passivity monitor (NaN: the design makes no passivity claim) --
+@glue
+def two_link_supply(pp, pc, x, u):
+    """``nu^T dq`` of :class:`PassivityArm`'s modified dynamics."""
+    return ps.arm_supply(pp, pc, x[0], x[1], x[2], x[3], u[0], u[1])
+
+
+@glue
+def rigid_body_supply(pp, pc, x, u):
+    """``nu^T omega`` of :class:`PassivityAttitude`."""
+    return ps.attitude_supply(pp, pc, x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2])
+
+
+@glue
+def no_supply(pp, pc, x, u):
+    """No passivity claim to monitor."""
+    return np.nan
+
+
+@glue
+def two_link_free_supply(pp, pc, x, u):
+    """``u^T dq``: the arm's energy obeys ``E_dot = u^T dq - dq^T D dq``."""
+    return u[0] * x[2] + u[1] * x[3]
+
+
+@glue
+def scalar_arm_free_supply(pp, pc, x, u):
+    """``xi dq``: the scalar arm's kinetic energy obeys ``E_dot = xi dq``."""
+    return x[2] * x[1]
+
+
+@glue
+def rigid_body_free_supply(pp, pc, x, u):
+    """``u^T omega``: the rotational energy obeys ``E_dot = u^T omega``."""
+    return u[0] * x[3] + u[1] * x[4] + u[2] * x[5]

@@ -18,7 +18,13 @@ from ..errors import IncompatibleSystemError, ParameterError, ShapeError
 from ..plants import RigidBody, ScalarArm, TwoLinkArm
 from . import _systems as S
 from .solvers import RK4, Dopri5, Euler, Solver
-from .trajectory import Trajectory
+from .trajectory import Monitor, Trajectory
+
+#: Systems with a storage function and supply rate for the passivity monitor (the
+#: backstepping design makes no passivity claim).
+PASSIVITY_CLAIMS = frozenset(
+    {S.TWO_LINK, S.RIGID_BODY, S.TWO_LINK_FREE, S.SCALAR_ARM_FREE, S.RIGID_BODY_FREE}
+)
 
 #: Number of output points of an adaptive run when ``t_eval`` is not given.
 DEFAULT_OUTPUT_POINTS = 1001
@@ -78,6 +84,7 @@ def simulate(
     t_eval: ArrayLike | None = None,
     sample_period: float | None = None,
     divergence_bound: float = 1e6,
+    monitor: bool = False,
 ) -> Trajectory:
     """Simulate ``B`` closed-loop runs of ``plant`` under ``controller`` from ``x0``.
 
@@ -100,6 +107,11 @@ def simulate(
     divergence_bound : float
         A run whose state leaves ``|x_i| <= divergence_bound`` (or stops being finite) ends
         with status ``DIVERGED``.
+    monitor : bool
+        Also check, on every accepted step, that ``V`` does not rise beyond the step's error
+        tolerance and that the passivity inequality ``V(t) - V(0) <= int nu^T y`` holds
+        (see :class:`~lasalle.sim.trajectory.Monitor`); costs about one extra control-law and
+        supply evaluation per stage.
 
     Returns
     -------
@@ -121,7 +133,9 @@ def simulate(
     B = x0.shape[0]
     PP = np.ascontiguousarray(np.broadcast_to(plant.params(), (B, plant.params().shape[0])))
     PC = np.ascontiguousarray(np.broadcast_to(controller.params(), (B, controller.params().shape[0])))
-    return _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound)
+    if not isinstance(monitor, bool):
+        raise ParameterError(f"monitor must be True or False; got {monitor!r}")
+    return _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound, monitor)
 
 
 def _check_x0(x0: ArrayLike, n: int) -> NDArray[np.float64]:
@@ -156,7 +170,8 @@ def _in_threads(work, B: int, threads: int | None = None) -> None:
             f.result()
 
 
-def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound) -> Trajectory:
+def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
+         monitor=False) -> Trajectory:
     from . import _kernel as kern
 
     t_final = finite_scalar("t_final", t_final, positive=True)
@@ -216,9 +231,11 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
         (solver.first_step or 0.0) if adaptive else 0.0,
         solver.max_step if adaptive else np.inf,
         solver.max_steps if adaptive else np.iinfo(np.int64).max,
-        Ts, bound,
+        Ts, bound, monitor,
     )
-    outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej)
+    out_S = np.full((B, T), np.nan) if monitor else np.zeros((B, 1))
+    mon = np.full((B, 5), np.nan)
+    outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej, out_S, mon)
     discard_stale_cache(kern.ENTRY_POINTS.values())
     entry = kern.ENTRY_POINTS[sys]
     _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs), B)
@@ -226,4 +243,17 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
         t=te, x=out_x, u=out_u, V=out_V, status=status, t_end=t_end, n_steps=n_steps,
         n_rejected=n_rej, plant=plant, controller=controller, solver=solver,
         sample_period=None if sample_period is None else Ts,
+        monitor=_monitor(sys, mon, out_S) if monitor else None,
+    )
+
+
+def _monitor(sys: int, mon: NDArray[np.float64], out_S: NDArray[np.float64]) -> Monitor:
+    claims = sys in PASSIVITY_CLAIMS
+    return Monitor(
+        V_rises=mon[:, 2].astype(np.int64),
+        V_rise_excess=mon[:, 0],
+        t_V_rise=mon[:, 1],
+        supply=out_S if claims else None,
+        passivity_margin=mon[:, 3] if claims else None,
+        t_passivity=mon[:, 4] if claims else None,
     )

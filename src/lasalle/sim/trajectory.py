@@ -21,6 +21,44 @@ class Status(enum.IntEnum):
 
 
 @dataclass(frozen=True, eq=False)
+class Monitor:
+    """What ``simulate(..., monitor=True)`` checked along every accepted step.
+
+    Attributes
+    ----------
+    V_rises : (B,) int array
+        Steps on which ``V`` rose by more than the step's tolerance
+        ``|V(y_new + err) - V(y_new)|`` (``err`` the solver's local error estimate).
+    V_rise_excess, t_V_rise : (B,) arrays
+        The largest such excess [V's unit] and when it ended [s]; ``-inf`` / NaN if none.
+    supply : (B, T) array or None
+        ``S(t) = int_0^t nu^T y dt`` at the output times [J] (the method's own quadrature of
+        the stage supply rates; cubic Hermite between step ends), None where the design makes no
+        passivity claim (the backstepping law).
+    passivity_margin, t_passivity : (B,) arrays or None
+        ``min_t [S(t) + tolerances - (V(t) - V(0))]`` and where it occurred; the passivity
+        inequality ``V(t) - V(0) <= int nu^T y`` held along the run where the margin is >= 0.
+    """
+
+    V_rises: NDArray[np.int64]
+    V_rise_excess: NDArray[np.float64]
+    t_V_rise: NDArray[np.float64]
+    supply: NDArray[np.float64] | None
+    passivity_margin: NDArray[np.float64] | None
+    t_passivity: NDArray[np.float64] | None
+
+    @property
+    def V_nonincreasing(self) -> NDArray[np.bool_]:
+        """``(B,)`` True where no step raised ``V`` beyond its tolerance."""
+        return self.V_rises == 0
+
+    @property
+    def passive(self) -> NDArray[np.bool_] | None:
+        """``(B,)`` True where the passivity inequality held, or None without a supply rate."""
+        return None if self.passivity_margin is None else self.passivity_margin >= 0.0
+
+
+@dataclass(frozen=True, eq=False)
 class Trajectory:
     """Sampled closed-loop runs.
 
@@ -42,6 +80,8 @@ class Trajectory:
     plant, controller, solver : the objects simulated
     sample_period : float or None
         The digital controller's period [s], or None for continuous feedback.
+    monitor : Monitor or None
+        The along-trajectory checks of ``V`` and of the passivity inequality, when asked for.
     """
 
     t: NDArray[np.float64]
@@ -56,6 +96,7 @@ class Trajectory:
     controller: Any
     solver: Any
     sample_period: float | None = None
+    monitor: Monitor | None = None
 
     @property
     def n_runs(self) -> int:
