@@ -2,11 +2,12 @@
 
 ``integrate_one`` advances one closed-loop run with its own parameters and, for adaptive
 tableaus, its own step sequence.  The method is data (``c, A, b, b_err, dense``: see
-:mod:`lasalle.sim.tableaus`); the system is an integer code dispatched in
-:mod:`lasalle.sim._systems`.  The entry points ``run_<system>`` pass the system code and the
-tuple lengths as literal constants, so each system is compiled to its own specialised
-machine code in which states and parameters are tuples held in registers; nothing is
-allocated or reference-counted inside the step loop.  The entry points release the GIL, so
+:mod:`lasalle.sim.tableaus`).  The system arrives as six functions of
+:mod:`lasalle.sim._systems` (control, plant, storage, event, switch, supply) passed as
+arguments, and the tuple lengths as literals, from the entry points ``run_<system>``: each
+system is compiled to its own machine code in which states and parameters are tuples held in
+registers, the closed-loop right-hand side is inlined, and nothing is allocated or
+reference-counted inside the step loop.  The entry points release the GIL, so
 :mod:`lasalle.sim.simulate` runs chunks of a batch on several threads.
 """
 
@@ -404,49 +405,64 @@ def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo,
         n_rejected[i] = nr
 
 
-# One entry point per system: its four functions, then the literals (n states, m inputs, plant
-# parameters, controller parameters), checked by the tests against ENTRY_SHAPES, the plants
-# and the controllers.  Literals, not module constants: only literals reach the callee as
-# compile-time constants.
+# One entry point per system: its six functions, then the literals (n states, m inputs, plant
+# parameters, controller parameters), which tests/test_sim_kernel.py checks against
+# ENTRY_SHAPES, the plants and the controllers.  Literals, not module constants: only
+# literals reach the callee as compile-time constants.
 @njit(**JIT_OPTIONS)
 def run_two_link(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for TwoLinkArm under PassivityArm."""
-    _run_range(S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_event, S.no_switch, S.two_link_supply, 4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(
+        S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_event, S.no_switch, S.two_link_supply,
+        4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+    )
 
 
 @njit(**JIT_OPTIONS)
 def run_scalar_arm(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for ScalarArm under BacksteppingScalarArm."""
-    _run_range(S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_event, S.no_switch, S.no_supply, 3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(
+        S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_event, S.no_switch, S.no_supply,
+        3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+    )
 
 
 @njit(**JIT_OPTIONS)
 def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for RigidBody under PassivityAttitude."""
-    _run_range(S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_event, S.rigid_body_switch,
-               S.rigid_body_supply, 6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(
+        S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_event, S.rigid_body_switch,
+        S.rigid_body_supply,
+        6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+    )
 
 
 @njit(**JIT_OPTIONS)
 def run_two_link_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for TwoLinkArm under ZeroInput."""
-    _run_range(S.zero_two, S.two_link_plant, S.two_link_energy, S.no_event, S.no_switch, S.two_link_free_supply, 4, 2, 9, 1,
-               lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(
+        S.zero_two, S.two_link_plant, S.two_link_energy, S.no_event, S.no_switch, S.two_link_free_supply,
+        4, 2, 9, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+    )
 
 
 @njit(**JIT_OPTIONS)
 def run_scalar_arm_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for ScalarArm under ZeroInput."""
-    _run_range(S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_event, S.no_switch, S.scalar_arm_free_supply, 3, 1, 2, 1,
-               lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(
+        S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_event, S.no_switch, S.scalar_arm_free_supply,
+        3, 1, 2, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+    )
 
 
 @njit(**JIT_OPTIONS)
 def run_rigid_body_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
     """``_run_range`` for RigidBody under ZeroInput."""
-    _run_range(S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_event, S.rigid_body_switch,
-               S.rigid_body_free_supply, 6, 3, 20, 1,
-               lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs)
+    _run_range(
+        S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_event, S.rigid_body_switch,
+        S.rigid_body_free_supply,
+        6, 3, 20, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+    )
 
 
 ENTRY_POINTS = {
