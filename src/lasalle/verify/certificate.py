@@ -267,7 +267,10 @@ def numpy_function(states: Sequence[sp.Symbol], expr: sp.Expr):
     """``expr`` of the state symbols compiled to NumPy: ``x (..., n) -> (...)``."""
     import sympy as sp
 
-    f = sp.lambdify(list(states), expr, modules="numpy")
+    # exact rationals become floats first: NumPy's printer writes p/q with Python ints, which
+    # overflow for the huge p, q of parameters such as 2.5e-188
+    floats = {r: sp.Float(r, 17) for r in expr.atoms(sp.Rational) if not r.is_Integer or abs(r) > 2**53}
+    f = sp.lambdify(list(states), expr.xreplace(floats), modules="numpy")
 
     def call(x: ArrayLike) -> NDArray[np.float64]:
         x = np.asarray(x, dtype=np.float64)
@@ -309,6 +312,8 @@ class Certificate:
     equilibrium : tuple of float
     slice : (int, int)
         The two states of the 2-D slice drawn by :func:`lasalle.plots.region.plot_region`.
+    denominator : sympy.Expr or 1
+        ``V_dot = sum(terms)``, each term a numerator term over this common denominator.
     """
 
     system: str
@@ -325,6 +330,7 @@ class Certificate:
     region: RegionEstimate | None
     equilibrium: tuple[float, ...]
     slice: tuple[int, int] = (0, 1)  #: two state indices for the figure of the region estimate
+    denominator: Any = 1  #: the common denominator D > 0 of the terms (1 when V_dot is a sum)
 
     @property
     def proven(self) -> bool:

@@ -1,7 +1,8 @@
 r"""The proof rules: show that a rate :math:`\dot V` is :math:`\le 0` at every real state.
 
 :func:`decompose` brings the expression to one fraction ``N/D`` (``sympy.cancel``), shows
-``D > 0``, expands ``N`` into its terms and shows each term ``<= 0`` with a sign calculus:
+``D > 0``, expands ``N`` into its terms and shows each term ``<= 0`` with a sign calculus
+(a term of ``V_dot`` is ``t / D`` for a term ``t`` of ``N``):
 
 ====================  =====================================================================
 rule                  fact
@@ -94,6 +95,7 @@ def sign(e: sp.Expr, why: list[str]) -> Sign | None:
     if e.is_Number:
         if e.is_zero:
             return ZERO
+        why.append(f"{e} {'>' if e.is_positive else '<'} 0")
         return POS if e.is_positive else NEG
     if e.is_Symbol:
         for test, s, rel in (("is_positive", POS, "> 0"), ("is_negative", NEG, "< 0"),
@@ -259,6 +261,7 @@ class Decomposition:
     expr: sp.Expr
     numerator: sp.Expr
     denominator: sp.Expr
+    denominator_positive: str | None  #: why the denominator is > 0, None if not shown
     terms: tuple[Term, ...]
     proven: bool
 
@@ -291,19 +294,18 @@ def decompose(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Decomposition:
     num = sp.expand(num)
     simplified = num / den
     den_ok = sden == POS
-    den_note = "" if den == 1 else (
-        f"; over the denominator {den} > 0 ({'; '.join(dict.fromkeys(den_why))})" if den_ok
-        else f"; over the denominator {den}, whose sign is not shown"
-    )
+    den_why_text = "; ".join(dict.fromkeys(den_why)) if den_ok else None
     if num == 0:
-        return Decomposition(sp.Integer(0), num, den, (Term(sp.Integer(0), "V_dot = 0 identically", den_ok),), den_ok)
+        return Decomposition(
+            sp.Integer(0), num, den, den_why_text, (Term(sp.Integer(0), "V_dot = 0 identically", True),), True
+        )
     parts = sp.Add.make_args(num)
     shown: list[tuple[sp.Expr, str | None]] = []
     for t in parts:
         why: list[str] = []
         s = sign(t, why)
         ok = s is not None and s <= NONPOS
-        rule = ", ".join(dict.fromkeys(why)) if why else "a number"
+        rule = ", ".join(dict.fromkeys(why))
         shown.append((t, (f"{rule} => <= 0" if ok else None)))
     bad = [t for t, r in shown if r is None]
     quad = [t for t in parts if _quadratic_monomial(t, variables) is not None]
@@ -313,9 +315,9 @@ def decompose(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Decomposition:
         if ok:
             for t, r in shown:
                 if t not in quad:
-                    terms.append(Term(t / den, r + den_note, True))  # type: ignore[operator]
-            terms.append(Term(sp.Add(*quad) / den, text + den_note, True))
-            return Decomposition(simplified, num, den, tuple(terms), den_ok)
+                    terms.append(Term(t / den, r, True))  # type: ignore[arg-type]
+            terms.append(Term(sp.Add(*quad) / den, text, True))
+            return Decomposition(simplified, num, den, den_why_text, tuple(terms), den_ok)
     for t, r in shown:
-        terms.append(Term(t / den, (r + den_note) if r else "no rule shows this term <= 0", r is not None))
-    return Decomposition(simplified, num, den, tuple(terms), den_ok and not bad)
+        terms.append(Term(t / den, r or "no rule shows this term <= 0", r is not None))
+    return Decomposition(simplified, num, den, den_why_text, tuple(terms), den_ok and not bad)

@@ -81,6 +81,15 @@ def verify(
     V_dot = _original(dec.expr, change)
     terms = tuple(Term(_original(t.expr, change), t.rule, t.holds) for t in dec.terms)
     evidence = list(loop.evidence)
+    denominator = _original(dec.denominator, change)
+    if denominator != 1:
+        evidence.append(Evidence(
+            name="denominator",
+            statement=f"V_dot = N / D with D = {denominator}"
+            + (f" > 0: {dec.denominator_positive}" if dec.denominator_positive else ", whose sign is not shown"),
+            holds=dec.denominator_positive is not None,
+            expr=denominator,
+        ))
     if change is not None and dec.proven:
         evidence.append(Evidence(
             name="coordinates",
@@ -119,6 +128,7 @@ def verify(
         region=estimate,
         equilibrium=loop.equilibrium,
         slice=loop.slice,
+        denominator=denominator,
     )
 
 
