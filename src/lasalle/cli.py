@@ -5,6 +5,7 @@
     lasalle simulate two-link   [options] --out FILE.csv [--plot FILE.png]
     lasalle simulate scalar-arm [options] --out FILE.csv [--plot FILE.png]
     lasalle simulate rigid-body [options] --out FILE.csv [--plot FILE.png]
+    lasalle verify two-link|scalar-arm|rigid-body [plant and controller options] [--json FILE] [--plot FILE.png]
     lasalle report --out DIR
     lasalle --version
 
@@ -12,6 +13,10 @@ Each system is its own sub-command with only the options that mean something for
 ``--q0`` takes two numbers for the two-link arm and one for the scalar arm.  Initial-condition
 options (``--q0``, ``--dq0``, ``--xi0``, ``--rho0``, ``--omega0``) repeat: one run per
 occurrence, an option given once applies to every run.
+
+``lasalle verify`` takes the plant and controller options of ``lasalle simulate`` (not the
+initial conditions or the integration options) and exits with 0 when the certificate is
+proven, 1 when it is refuted or unknown.
 
 Exit status: 0 success; 2 bad input, with one line on stderr naming the option, what it expects
 and what it got; 3 a run did not reach ``--t-final`` (it diverged, or the adaptive solver gave
@@ -55,6 +60,8 @@ from .sim import RK4, Dopri5, Euler, Status, Trajectory, simulate
 
 #: Exit statuses.
 EXIT_OK, EXIT_USAGE, EXIT_RUN_FAILED = 0, 2, 3
+#: Exit status of ``lasalle verify`` when the certificate is refuted or unknown.
+EXIT_NOT_CERTIFIED = 1
 
 #: Most output samples per run that ``--t-step`` may ask for.
 MAX_OUTPUT_POINTS = 10_000_000
@@ -152,7 +159,7 @@ def _numeric_parameters(func: Any) -> set[str]:
 
 
 def preflight(root: Any, args: Sequence[str]) -> list[str]:
-    """Check and normalise the arguments of ``lasalle simulate SYSTEM ...`` before Typer parses them.
+    """Check and normalise the arguments of ``lasalle simulate|verify SYSTEM ...`` before Typer parses them.
 
     For every option: it must belong to the system (``--kp`` is not a rigid-body option), a
     numeric option must be followed by exactly its count of finite numbers, and an option
@@ -166,16 +173,18 @@ def preflight(root: Any, args: Sequence[str]) -> list[str]:
         With one line naming the option, what it expects and what it got.
     """
     args = list(args)
-    if len(args) < 2 or args[0] != "simulate":
+    if len(args) < 2 or args[0] not in GROUP_COMMANDS:
         return args
-    group = getattr(root, "commands", {}).get("simulate")
+    where = args[0]
+    group = getattr(root, "commands", {}).get(where)
     systems = getattr(group, "commands", {})
+    commands = GROUP_COMMANDS[where]
     system = args[1]
     if system not in systems or any(a in ("--help", "-h") for a in args[2:]):
         return args
     options = _option_table(systems[system])
     vectors = VECTOR_OPTIONS.get(system, {})
-    numeric_names = _numeric_parameters(SYSTEM_COMMANDS[system]) if system in SYSTEM_COMMANDS else set()
+    numeric_names = _numeric_parameters(commands[system]) if system in commands else set()
     counts: Counter[str] = Counter()
     first_name: dict[str, str] = {}
     out = args[:2]
@@ -188,7 +197,7 @@ def preflight(root: Any, args: Sequence[str]) -> list[str]:
             break
         if not tok.startswith("--"):
             raise CliError(
-                f"lasalle simulate {system} takes no positional arguments; got {tok!r} "
+                f"lasalle {where} {system} takes no positional arguments; got {tok!r} "
                 "(every input is an option, e.g. --q0 ...)"
             )
         name, has_inline, inline = tok.partition("=")
@@ -198,13 +207,13 @@ def preflight(root: Any, args: Sequence[str]) -> list[str]:
             if owners:
                 raise CliError(
                     f"{name} does not apply to {system}: it is an option of {' and '.join(owners)} "
-                    f"(see 'lasalle simulate {system} --help' for the options of {system})"
+                    f"(see 'lasalle {where} {system} --help' for the options of {system})"
                 )
             near = difflib.get_close_matches(name, sorted(options), n=3)
             hint = f"did you mean {' or '.join(near)}? " if near else ""
             raise CliError(
-                f"{name} is not an option of lasalle simulate {system}; {hint}"
-                f"(see 'lasalle simulate {system} --help')"
+                f"{name} is not an option of lasalle {where} {system}; {hint}"
+                f"(see 'lasalle {where} {system} --help')"
             )
         counts[param.name] += 1
         first_name.setdefault(param.name, name)
@@ -595,33 +604,43 @@ def _scalar_values(values: Sequence[float] | None) -> list[tuple[float, ...]] | 
 
 
 _ARM, _ARM_PLANT = PassivityArm(), TwoLinkArm()
+_BS, _SA = BacksteppingScalarArm(), ScalarArm()
+_ATT, _RB = PassivityAttitude(), RigidBody()
+
+# The plant and controller options, shared by ``simulate`` and ``verify``.
+ArmKp = Annotated[Optional[str], _opt("--kp", f"Diagonal of Kp [N m/rad] (default {_fmt(np.diag(_ARM.Kp))}).", _CTRL, "KP11 KP22")]
+ArmK1 = Annotated[Optional[float], _opt("--k1", f"Damping-injection gain on tanh(dq) [N m] (default {_ARM.k1:g}).", _CTRL)]
+ArmQRef = Annotated[Optional[str], _opt("--q-ref", f"Set point [rad] (default {_fmt(_ARM.q_ref)}).", _CTRL, "Q1 Q2")]
+ArmDamping = Annotated[Optional[float], _opt("--damping", "Viscous joint damping D, times I [N m s/rad] (default 0).", _PLANT)]
+ArmM1 = Annotated[Optional[float], _opt("--m1", f"Mass at the end of link 1 [kg] (default {_ARM_PLANT.m1:g}).", _PLANT)]
+ArmM2 = Annotated[Optional[float], _opt("--m2", f"Mass at the end of link 2 [kg] (default {_ARM_PLANT.m2:g}).", _PLANT)]
+ArmL1 = Annotated[Optional[float], _opt("--l1", f"Length of link 1 [m] (default {_ARM_PLANT.l1:g}).", _PLANT)]
+ArmL2 = Annotated[Optional[float], _opt("--l2", f"Length of link 2 [m] (default {_ARM_PLANT.l2:g}).", _PLANT)]
+ArmG = Annotated[Optional[float], _opt("--g", f"Gravity [m/s^2] (default {_ARM_PLANT.g:g}).", _PLANT)]
+BsLaw = Annotated[Optional[BacksteppingLaw], _opt("--law", f"Torque-rate law (default {_BS.law.value}).", _CTRL)]
+BsK = Annotated[Optional[float], _opt("--k", f"Gain on z = xi - k0 of --law lyapunov [1/s] (default {_BS.k:g}).", _CTRL)]
+BsQRef = Annotated[Optional[float], _opt("--q-ref", f"Set point [rad] (default {_BS.q_ref:g}).", _CTRL, "Q")]
+BsP1 = Annotated[Optional[float], _opt("--p1", f"Inertia coefficient p1 [kg m^2] (default {_SA.p1:g}).", _PLANT)]
+BsP3 = Annotated[Optional[float], _opt("--p3", f"Inertia coefficient p3 [kg m^2] (default {_SA.p3:g}).", _PLANT)]
+AttK1 = Annotated[Optional[float], _opt("--k1", f"Weight of W = k1 ln(1 + rho^T rho) [N m] (default {_ATT.k1:g}).", _CTRL)]
+AttK2 = Annotated[Optional[float], _opt("--k2", f"Rate-damping gain on tanh(omega) [N m] (default {_ATT.k2:g}).", _CTRL)]
+AttLaw = Annotated[Optional[AttitudeLaw], _opt("--attitude-law", f"Feedback law (default {_ATT.law.value}).", _CTRL)]
+AttKinematics = Annotated[Optional[KinematicsName], _opt("--kinematics", f"Attitude parameter set (default {_RB.kinematics.name}).", _PLANT)]
+AttShadow = Annotated[Optional[bool], _opt("--shadow/--no-shadow", "MRP shadow-set switching at |s| > 1 (default on; --kinematics mrp only).", _PLANT)]
+AttJ = Annotated[Optional[str], _opt("--j", "Inertia J, 9 numbers row by row [kg m^2] (default: the report's).", _PLANT, "J11 ... J33")]
 
 
-@simulate_app.command("two-link")
-def two_link(
-    out: Out,
-    plot: PlotPath = None,
-    q0: Annotated[Optional[list[str]], _opt("--q0", f"Joint angles q(0) [rad] (default {_fmt(C.TWO_LINK_Q0)}).", _IC, "Q1 Q2")] = None,
-    dq0: Annotated[Optional[list[str]], _opt("--dq0", f"Joint rates dq(0) [rad/s] (default {_fmt(C.TWO_LINK_DQ0)}).", _IC, "DQ1 DQ2")] = None,
-    kp: Annotated[Optional[str], _opt("--kp", f"Diagonal of Kp [N m/rad] (default {_fmt(np.diag(_ARM.Kp))}).", _CTRL, "KP11 KP22")] = None,
-    k1: Annotated[Optional[float], _opt("--k1", f"Damping-injection gain on tanh(dq) [N m] (default {_ARM.k1:g}).", _CTRL)] = None,
-    q_ref: Annotated[Optional[str], _opt("--q-ref", f"Set point [rad] (default {_fmt(_ARM.q_ref)}).", _CTRL, "Q1 Q2")] = None,
-    damping: Annotated[Optional[float], _opt("--damping", "Viscous joint damping D, times I [N m s/rad] (default 0).", _PLANT)] = None,
-    m1: Annotated[Optional[float], _opt("--m1", f"Mass at the end of link 1 [kg] (default {_ARM_PLANT.m1:g}).", _PLANT)] = None,
-    m2: Annotated[Optional[float], _opt("--m2", f"Mass at the end of link 2 [kg] (default {_ARM_PLANT.m2:g}).", _PLANT)] = None,
-    l1: Annotated[Optional[float], _opt("--l1", f"Length of link 1 [m] (default {_ARM_PLANT.l1:g}).", _PLANT)] = None,
-    l2: Annotated[Optional[float], _opt("--l2", f"Length of link 2 [m] (default {_ARM_PLANT.l2:g}).", _PLANT)] = None,
-    g: Annotated[Optional[float], _opt("--g", f"Gravity [m/s^2] (default {_ARM_PLANT.g:g}).", _PLANT)] = None,
-    t_final: TFinal = None,
-    solver: SolverOpt = None,
-    dt: Dt = None,
-    rtol: Rtol = None,
-    atol: Atol = None,
-    sample_period: SamplePeriod = None,
-    t_step: TStep = None,
-) -> None:
-    """Two-link arm under u = g(q) - Kp (q - q_ref) - k1 tanh(dq). CSV: run,t,q1,q2,dq1,dq2,u1,u2,V."""
-    system = "two-link"
+def two_link_system(
+    kp: str | None, k1: float | None, q_ref: str | None, damping: float | None,
+    m1: float | None, m2: float | None, l1: float | None, l2: float | None, g: float | None,
+) -> tuple[TwoLinkArm, PassivityArm]:
+    """The two-link arm and its controller from the options (None: the default).
+
+    Raises
+    ------
+    CliError
+        Naming the option of an invalid field.
+    """
     pk = {k: v for k, v in dict(m1=m1, m2=m2, l1=l1, l2=l2, g=g, D=damping).items() if v is not None}
     plant = _build(
         TwoLinkArm, {k: _Given("--damping" if k == "D" else f"--{k}", f"{v:g}") for k, v in pk.items()}, **pk
@@ -634,39 +653,19 @@ def two_link(
     if q_ref is not None:
         ck["q_ref"] = _vector("--q-ref", q_ref, 2)
     fields = {"Kp": _Given("--kp", kp or ""), "k1": _Given("--k1", _g(k1)), "q_ref": _Given("--q-ref", q_ref or "")}
-    controller = _build(PassivityArm, fields, **ck)
-    x0 = initial_states([
-        ("--q0", _vec_values("--q0", system, q0), C.TWO_LINK_Q0),
-        ("--dq0", _vec_values("--dq0", system, dq0), C.TWO_LINK_DQ0),
-    ])
-    _run(system, plant, controller, x0, _Common(out, plot, t_final, solver, dt, rtol, atol, sample_period, t_step))
+    return plant, _build(PassivityArm, fields, **ck)
 
 
-_BS, _SA = BacksteppingScalarArm(), ScalarArm()
+def scalar_arm_system(
+    law: BacksteppingLaw | None, k: float | None, q_ref: float | None, p1: float | None, p3: float | None
+) -> tuple[ScalarArm, BacksteppingScalarArm]:
+    """The scalar arm and its backstepping controller from the options (None: the default).
 
-
-@simulate_app.command("scalar-arm")
-def scalar_arm(
-    out: Out,
-    plot: PlotPath = None,
-    q0: Annotated[Optional[list[float]], _opt("--q0", f"Angle q(0) [rad] (default {C.SCALAR_ARM_Q0:g}).", _IC, "Q")] = None,
-    dq0: Annotated[Optional[list[float]], _opt("--dq0", f"Rate dq(0) [rad/s] (default {C.SCALAR_ARM_DQ0:g}).", _IC, "DQ")] = None,
-    xi0: Annotated[Optional[list[float]], _opt("--xi0", f"Actuator torque xi(0) [N m] (default {C.SCALAR_ARM_XI0:g}).", _IC, "XI")] = None,
-    law: Annotated[Optional[BacksteppingLaw], _opt("--law", f"Torque-rate law (default {_BS.law.value}).", _CTRL)] = None,
-    k: Annotated[Optional[float], _opt("--k", f"Gain on z = xi - k0 of --law lyapunov [1/s] (default {_BS.k:g}).", _CTRL)] = None,
-    q_ref: Annotated[Optional[float], _opt("--q-ref", f"Set point [rad] (default {_BS.q_ref:g}).", _CTRL, "Q")] = None,
-    p1: Annotated[Optional[float], _opt("--p1", f"Inertia coefficient p1 [kg m^2] (default {_SA.p1:g}).", _PLANT)] = None,
-    p3: Annotated[Optional[float], _opt("--p3", f"Inertia coefficient p3 [kg m^2] (default {_SA.p3:g}).", _PLANT)] = None,
-    t_final: TFinal = None,
-    solver: SolverOpt = None,
-    dt: Dt = None,
-    rtol: Rtol = None,
-    atol: Atol = None,
-    sample_period: SamplePeriod = None,
-    t_step: TStep = None,
-) -> None:
-    """Scalar arm with integrator under backstepping; tau is a torque rate in N m/s. CSV: run,t,q,dq,xi,tau,V."""
-    system = "scalar-arm"
+    Raises
+    ------
+    CliError
+        Naming the option of an invalid field, or ``--k`` given with ``--law report``.
+    """
     pk = {n: v for n, v in dict(p1=p1, p3=p3).items() if v is not None}
     both = f"p1 = {_SA.p1 if p1 is None else p1:g}, p3 = {_SA.p3 if p3 is None else p3:g}"
     plant = _build(ScalarArm, {"p1": _Given("--p1/--p3", f"({both})"), "p3": _Given("--p3", _g(p3))}, **pk)
@@ -681,39 +680,20 @@ def scalar_arm(
         {"k": _Given("--k", _g(k)), "q_ref": _Given("--q-ref", _g(q_ref)), "law": _Given("--law", _g(law))},
         **ck,
     )
-    x0 = initial_states([
-        ("--q0", _scalar_values(q0), (C.SCALAR_ARM_Q0,)),
-        ("--dq0", _scalar_values(dq0), (C.SCALAR_ARM_DQ0,)),
-        ("--xi0", _scalar_values(xi0), (C.SCALAR_ARM_XI0,)),
-    ])
-    _run(system, plant, controller, x0, _Common(out, plot, t_final, solver, dt, rtol, atol, sample_period, t_step))
+    return plant, controller
 
 
-_ATT, _RB = PassivityAttitude(), RigidBody()
+def rigid_body_system(
+    k1: float | None, k2: float | None, attitude_law: AttitudeLaw | None, kinematics: Any,
+    shadow: bool | None, j: str | None,
+) -> tuple[RigidBody, PassivityAttitude]:
+    """The rigid body and its attitude controller from the options (None: the default).
 
-
-@simulate_app.command("rigid-body")
-def rigid_body(
-    out: Out,
-    plot: PlotPath = None,
-    rho0: Annotated[Optional[list[str]], _opt("--rho0", f"Attitude parameters rho(0) [-] (default {_fmt(C.RIGID_BODY_RHO0)}).", _IC, "R1 R2 R3")] = None,
-    omega0: Annotated[Optional[list[str]], _opt("--omega0", f"Body rate omega(0) [rad/s] (default {_fmt(C.RIGID_BODY_OMEGA0)}).", _IC, "W1 W2 W3")] = None,
-    k1: Annotated[Optional[float], _opt("--k1", f"Weight of W = k1 ln(1 + rho^T rho) [N m] (default {_ATT.k1:g}).", _CTRL)] = None,
-    k2: Annotated[Optional[float], _opt("--k2", f"Rate-damping gain on tanh(omega) [N m] (default {_ATT.k2:g}).", _CTRL)] = None,
-    attitude_law: Annotated[Optional[AttitudeLaw], _opt("--attitude-law", f"Feedback law (default {_ATT.law.value}).", _CTRL)] = None,
-    kinematics: Annotated[Optional[KinematicsName], _opt("--kinematics", f"Attitude parameter set (default {_RB.kinematics.name}).", _PLANT)] = None,
-    shadow: Annotated[Optional[bool], _opt("--shadow/--no-shadow", "MRP shadow-set switching at |s| > 1 (default on; --kinematics mrp only).", _PLANT)] = None,
-    j: Annotated[Optional[str], _opt("--j", "Inertia J, 9 numbers row by row [kg m^2] (default: the report's).", _PLANT, "J11 ... J33")] = None,
-    t_final: TFinal = None,
-    solver: SolverOpt = None,
-    dt: Dt = None,
-    rtol: Rtol = None,
-    atol: Atol = None,
-    sample_period: SamplePeriod = None,
-    t_step: TStep = None,
-) -> None:
-    """Rigid-body attitude under passivity feedback. CSV: run,t,rho1,rho2,rho3,omega1,omega2,omega3,u1,u2,u3,V."""
-    system = "rigid-body"
+    Raises
+    ------
+    CliError
+        Naming the option of an invalid field, or ``--shadow`` without ``--kinematics mrp``.
+    """
     kin_name = _RB.kinematics.name if kinematics is None else str(kinematics)
     if shadow is not None and kin_name != "mrp":
         flag = "--shadow" if shadow else "--no-shadow"
@@ -729,6 +709,96 @@ def rigid_body(
         {"k1": _Given("--k1", _g(k1)), "k2": _Given("--k2", _g(k2)), "law": _Given("--attitude-law", _g(attitude_law))},
         **ck,
     )
+    return plant, controller
+
+
+@simulate_app.command("two-link")
+def two_link(
+    out: Out,
+    plot: PlotPath = None,
+    q0: Annotated[Optional[list[str]], _opt("--q0", f"Joint angles q(0) [rad] (default {_fmt(C.TWO_LINK_Q0)}).", _IC, "Q1 Q2")] = None,
+    dq0: Annotated[Optional[list[str]], _opt("--dq0", f"Joint rates dq(0) [rad/s] (default {_fmt(C.TWO_LINK_DQ0)}).", _IC, "DQ1 DQ2")] = None,
+    kp: ArmKp = None,
+    k1: ArmK1 = None,
+    q_ref: ArmQRef = None,
+    damping: ArmDamping = None,
+    m1: ArmM1 = None,
+    m2: ArmM2 = None,
+    l1: ArmL1 = None,
+    l2: ArmL2 = None,
+    g: ArmG = None,
+    t_final: TFinal = None,
+    solver: SolverOpt = None,
+    dt: Dt = None,
+    rtol: Rtol = None,
+    atol: Atol = None,
+    sample_period: SamplePeriod = None,
+    t_step: TStep = None,
+) -> None:
+    """Two-link arm under u = g(q) - Kp (q - q_ref) - k1 tanh(dq). CSV: run,t,q1,q2,dq1,dq2,u1,u2,V."""
+    system = "two-link"
+    plant, controller = two_link_system(kp, k1, q_ref, damping, m1, m2, l1, l2, g)
+    x0 = initial_states([
+        ("--q0", _vec_values("--q0", system, q0), C.TWO_LINK_Q0),
+        ("--dq0", _vec_values("--dq0", system, dq0), C.TWO_LINK_DQ0),
+    ])
+    _run(system, plant, controller, x0, _Common(out, plot, t_final, solver, dt, rtol, atol, sample_period, t_step))
+
+
+@simulate_app.command("scalar-arm")
+def scalar_arm(
+    out: Out,
+    plot: PlotPath = None,
+    q0: Annotated[Optional[list[float]], _opt("--q0", f"Angle q(0) [rad] (default {C.SCALAR_ARM_Q0:g}).", _IC, "Q")] = None,
+    dq0: Annotated[Optional[list[float]], _opt("--dq0", f"Rate dq(0) [rad/s] (default {C.SCALAR_ARM_DQ0:g}).", _IC, "DQ")] = None,
+    xi0: Annotated[Optional[list[float]], _opt("--xi0", f"Actuator torque xi(0) [N m] (default {C.SCALAR_ARM_XI0:g}).", _IC, "XI")] = None,
+    law: BsLaw = None,
+    k: BsK = None,
+    q_ref: BsQRef = None,
+    p1: BsP1 = None,
+    p3: BsP3 = None,
+    t_final: TFinal = None,
+    solver: SolverOpt = None,
+    dt: Dt = None,
+    rtol: Rtol = None,
+    atol: Atol = None,
+    sample_period: SamplePeriod = None,
+    t_step: TStep = None,
+) -> None:
+    """Scalar arm with integrator under backstepping; tau is a torque rate in N m/s. CSV: run,t,q,dq,xi,tau,V."""
+    system = "scalar-arm"
+    plant, controller = scalar_arm_system(law, k, q_ref, p1, p3)
+    x0 = initial_states([
+        ("--q0", _scalar_values(q0), (C.SCALAR_ARM_Q0,)),
+        ("--dq0", _scalar_values(dq0), (C.SCALAR_ARM_DQ0,)),
+        ("--xi0", _scalar_values(xi0), (C.SCALAR_ARM_XI0,)),
+    ])
+    _run(system, plant, controller, x0, _Common(out, plot, t_final, solver, dt, rtol, atol, sample_period, t_step))
+
+
+@simulate_app.command("rigid-body")
+def rigid_body(
+    out: Out,
+    plot: PlotPath = None,
+    rho0: Annotated[Optional[list[str]], _opt("--rho0", f"Attitude parameters rho(0) [-] (default {_fmt(C.RIGID_BODY_RHO0)}).", _IC, "R1 R2 R3")] = None,
+    omega0: Annotated[Optional[list[str]], _opt("--omega0", f"Body rate omega(0) [rad/s] (default {_fmt(C.RIGID_BODY_OMEGA0)}).", _IC, "W1 W2 W3")] = None,
+    k1: AttK1 = None,
+    k2: AttK2 = None,
+    attitude_law: AttLaw = None,
+    kinematics: AttKinematics = None,
+    shadow: AttShadow = None,
+    j: AttJ = None,
+    t_final: TFinal = None,
+    solver: SolverOpt = None,
+    dt: Dt = None,
+    rtol: Rtol = None,
+    atol: Atol = None,
+    sample_period: SamplePeriod = None,
+    t_step: TStep = None,
+) -> None:
+    """Rigid-body attitude under passivity feedback. CSV: run,t,rho1,rho2,rho3,omega1,omega2,omega3,u1,u2,u3,V."""
+    system = "rigid-body"
+    plant, controller = rigid_body_system(k1, k2, attitude_law, kinematics, shadow, j)
     x0 = initial_states([
         ("--rho0", _vec_values("--rho0", system, rho0), C.RIGID_BODY_RHO0),
         ("--omega0", _vec_values("--omega0", system, omega0), C.RIGID_BODY_OMEGA0),
@@ -740,6 +810,186 @@ def rigid_body(
 SYSTEM_COMMANDS: Mapping[str, Any] = MappingProxyType(
     {"two-link": two_link, "scalar-arm": scalar_arm, "rigid-body": rigid_body}
 )
+
+
+# ---------------------------------------------------------------------------------------------
+# lasalle verify
+# ---------------------------------------------------------------------------------------------
+verify_app = typer.Typer(
+    help="Certify a design: V_dot <= 0 along the closed loop (proven), a state with V_dot > 0 (refuted), "
+    "or unknown. Exit status 0 proven, 1 refuted or unknown, 2 bad input.",
+    no_args_is_help=True,
+    rich_markup_mode="rich",
+)
+app.add_typer(verify_app, name="verify")
+
+_VERIFY = "Verification"
+JsonPath = Annotated[Optional[Path], _opt("--json", "Write the certificate as JSON to this file.", _OUT)]
+RegionPlot = Annotated[
+    Optional[Path],
+    _opt("--plot", "Figure of V_dot > 0 on a 2-D slice with the certified level set (.png, .pdf or .svg).", _OUT),
+]
+Samples = Annotated[Optional[int], _opt("--samples", "Sobol samples of the counterexample search (default 4096).", _VERIFY)]
+Seed = Annotated[Optional[int], _opt("--seed", "Seed of the search and of the region sampling (default 0).", _VERIFY)]
+
+
+@dataclass(frozen=True)
+class _VerifyOutput:
+    """The options of ``lasalle verify`` that are not about the plant or the controller."""
+
+    json: Path | None
+    plot: Path | None
+    samples: int | None
+    seed: int | None
+
+
+@verify_app.command("two-link")
+def verify_two_link(
+    kp: ArmKp = None,
+    k1: ArmK1 = None,
+    q_ref: ArmQRef = None,
+    damping: ArmDamping = None,
+    m1: ArmM1 = None,
+    m2: ArmM2 = None,
+    l1: ArmL1 = None,
+    l2: ArmL2 = None,
+    g: ArmG = None,
+    json_path: JsonPath = None,
+    plot: RegionPlot = None,
+    samples: Samples = None,
+    seed: Seed = None,
+) -> None:
+    """Certify u = g(q) - Kp (q - q_ref) - k1 tanh(dq) with V = 1/2 dq^T M dq + 1/2 e^T Kp e."""
+    plant, controller = two_link_system(kp, k1, q_ref, damping, m1, m2, l1, l2, g)
+    _verify("two-link", plant, controller, _VerifyOutput(json_path, plot, samples, seed))
+
+
+@verify_app.command("scalar-arm")
+def verify_scalar_arm(
+    law: BsLaw = None,
+    k: BsK = None,
+    q_ref: BsQRef = None,
+    p1: BsP1 = None,
+    p3: BsP3 = None,
+    json_path: JsonPath = None,
+    plot: RegionPlot = None,
+    samples: Samples = None,
+    seed: Seed = None,
+) -> None:
+    """Certify the backstepping law with V1 = e^2/2 + dq^2/2 + (xi - k0)^2/2."""
+    plant, controller = scalar_arm_system(law, k, q_ref, p1, p3)
+    _verify("scalar-arm", plant, controller, _VerifyOutput(json_path, plot, samples, seed))
+
+
+@verify_app.command("rigid-body")
+def verify_rigid_body(
+    k1: AttK1 = None,
+    k2: AttK2 = None,
+    attitude_law: AttLaw = None,
+    kinematics: AttKinematics = None,
+    shadow: AttShadow = None,
+    j: AttJ = None,
+    json_path: JsonPath = None,
+    plot: RegionPlot = None,
+    samples: Samples = None,
+    seed: Seed = None,
+) -> None:
+    """Certify the attitude law with U = 1/2 omega^T J omega + k1 ln(1 + rho^T rho)."""
+    plant, controller = rigid_body_system(k1, k2, attitude_law, kinematics, shadow, j)
+    _verify("rigid-body", plant, controller, _VerifyOutput(json_path, plot, samples, seed))
+
+
+#: The sub-commands of ``lasalle verify`` by system name.
+VERIFY_COMMANDS: Mapping[str, Any] = MappingProxyType(
+    {"two-link": verify_two_link, "scalar-arm": verify_scalar_arm, "rigid-body": verify_rigid_body}
+)
+
+#: The command groups whose arguments :func:`preflight` checks, with their sub-commands.
+GROUP_COMMANDS: Mapping[str, Mapping[str, Any]] = MappingProxyType(
+    {"simulate": SYSTEM_COMMANDS, "verify": VERIFY_COMMANDS}
+)
+
+
+def _verify(system: str, plant: Any, controller: Any, opts: _VerifyOutput) -> None:
+    """Verify, print the verdict and the evidence, write the JSON and the figure; exit 0 or 1."""
+    import json
+
+    from .verify import RegionOptions, Search, verify
+
+    if opts.json is not None and opts.json.exists() and opts.json.is_dir():
+        raise CliError(f"--json takes a file path; got the folder {str(opts.json)!r}")
+    if opts.plot is not None and opts.plot.suffix.lower() not in PLOT_SUFFIXES:
+        raise CliError(f"--plot takes a file ending in {', '.join(PLOT_SUFFIXES)}; got {str(opts.plot)!r}")
+    kw = {k: v for k, v in (("samples", opts.samples), ("seed", opts.seed)) if v is not None}
+    fields = {"Search.samples": _Given("--samples", _g(opts.samples)), "Search.seed": _Given("--seed", _g(opts.seed))}
+    search = _build(Search, fields, **kw)
+    region = _build(RegionOptions, {"RegionOptions.seed": _Given("--seed", _g(opts.seed))},
+                    **({"seed": opts.seed} if opts.seed is not None else {}))
+    stderr = Console(stderr=True)
+    with stderr.status(f"verifying {system} ..."):
+        cert = verify(plant, controller, search=search, region=region)
+    _print_certificate(cert)
+    written = []
+    try:
+        if opts.json is not None:
+            opts.json.parent.mkdir(parents=True, exist_ok=True)
+            opts.json.write_text(json.dumps(cert.to_json(), indent=2) + "\n")
+            written.append(str(opts.json))
+        if opts.plot is not None:
+            from .plots import save_figure
+            from .plots.region import plot_region
+
+            save_figure(plot_region(cert), opts.plot)
+            written.append(str(opts.plot))
+    except OSError as e:
+        raise CliError(f"cannot write the output: {e}") from None
+    if written:
+        _console().print(escape("wrote " + " and ".join(written)))
+    if not cert.proven:
+        raise typer.Exit(EXIT_NOT_CERTIFIED)
+
+
+_VERDICT_STYLE = {"proven": "bold green", "refuted": "bold red", "unknown": "bold yellow"}
+
+
+def _print_certificate(cert: Any) -> None:
+    console = _console()
+    verdict = cert.verdict.value
+    console.print(f"lasalle verify {cert.system}: [{_VERDICT_STYLE[verdict]}]{verdict.upper()}[/]")
+    if cert.gains:
+        gains = ", ".join(f"{g} = {v:g}" for g, v in cert.gains.items())
+        scope = ", ".join(f"{g} > 0" for g in cert.gains)
+        note = f" (the proof holds for every {scope}, the other parameters at their values)" if cert.proven else ""
+        console.print(escape(f"gains: {gains}{note}"))
+    console.print(escape(f"V     = {cert.V}"))
+    console.print(escape(f"V_dot = {cert.V_dot}"))
+    den = cert.denominator
+    title = "terms of V_dot" if den == 1 else "terms N_i of V_dot = sum(N_i) / D (D > 0: see 'denominator')"
+    table = Table(title=escape(title), title_justify="left")
+    table.add_column("term")
+    table.add_column("rule")
+    table.add_column("<= 0", justify="center")
+    for t in cert.terms:
+        table.add_row(escape(str(t.expr * den)), escape(t.rule), "yes" if t.holds else "[red]not shown[/]")
+    console.print(table)
+    for e in cert.evidence:
+        mark = "[green]holds[/]" if e.holds else "[red]fails[/]"
+        console.print(f"{escape(e.name)} ({mark}): {escape(e.statement)}")
+    box = ", ".join(f"{n} in [{a:g}, {b:g}]" for n, a, b in zip(cert.box.names, cert.box.lower, cert.box.upper))
+    console.print(escape(f"box: {box}"))
+    cx = cert.counterexample
+    if cx is not None:
+        names = ", ".join(cert.box.names)
+        state = ", ".join(f"{v:g}" for v in cx.x)
+        console.print(escape(f"counterexample: ({names}) = ({state}): V_dot = {cx.V_dot:.6g} > 0 "
+                             f"({cert.search.digits} digits: {cx.V_dot_digits}), V = {cx.V:.6g}"))
+    elif not cert.proven:
+        console.print(escape(f"no state with V_dot > 0 found ({cert.search.samples} Sobol samples, "
+                             f"{cert.search.starts} L-BFGS-B starts)"))
+    if cert.region is not None:
+        r = cert.region
+        head = f"region estimate: {{V <= {r.c:.6g}}}" if r.c > 0 else "region estimate: none"
+        console.print(escape(f"{head}: {r.reason}"))
 
 
 @app.command("report")
