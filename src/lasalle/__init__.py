@@ -12,6 +12,14 @@ from .errors import ParameterError as ParameterError
 from .kinematics import MRP as MRP
 from .kinematics import Gibbs as Gibbs
 from .kinematics import ReportRodrigues as ReportRodrigues
+from .metrics import chattering_index as chattering_index
+from .metrics import error_signal as error_signal
+from .metrics import final_error as final_error
+from .metrics import input_energy as input_energy
+from .metrics import overshoot as overshoot
+from .metrics import overshoot_components as overshoot_components
+from .metrics import peak_input as peak_input
+from .metrics import settling_time as settling_time
 from .plants import RigidBody as RigidBody
 from .plants import ScalarArm as ScalarArm
 from .plants import TwoLinkArm as TwoLinkArm
