@@ -33,6 +33,7 @@ from scipy.optimize import brentq
 import lasalle as L
 from lasalle import metrics as M
 from lasalle.errors import IncompatibleSystemError, ParameterError, ShapeError
+from lasalle.report import summarize
 from lasalle.report.cases import REPORT_SOLVER, T_FINAL, TWO_LINK_DQ0, TWO_LINK_Q0
 
 
@@ -370,3 +371,7 @@ def test_two_link_default_run():
     os2 = max(0.0, q_ref[1] - min(tr.x[0, :, 1])) / (TWO_LINK_Q0[1] - q_ref[1])
     np.testing.assert_allclose(M.overshoot_components(tr), [[os1, os2]], rtol=1e-12)
     assert 0.0 < M.overshoot(tr)[0] == max(os1, os2) < 10.0
+    # the CLI summary reads the same numbers
+    (s,) = summarize(tr)
+    assert s.settling_time == ts[0] and s.peak_u == M.peak_input(tr)[0]
+    assert s.final_error == M.final_error(tr)[0] < 1e-2

@@ -1,18 +1,10 @@
-"""Per-run figures of merit of a :class:`~lasalle.Trajectory`: final error, settling, peak input.
+"""Per-run figures of merit of a :class:`~lasalle.Trajectory` for the CLI and report tables.
 
-The error is the distance to the controller's set point:
-
-==========================  ====================================  =========
-controller                  error ``e(t)``                        unit
-==========================  ====================================  =========
-PassivityArm                ``|q(t) - q_ref|`` (Euclidean)        [rad]
-BacksteppingScalarArm       ``|q(t) - q_ref|``                    [rad]
-PassivityAttitude           ``|rho(t)|`` (the set point is 0)     [-]
-==========================  ====================================  =========
-
-The settling time uses the 2 % criterion relative to the largest error of the run (which for
-an arm started at rest is the initial error): the first output time after which ``e`` stays
-within ``band * max e``.
+The numbers come from :mod:`lasalle.metrics` (the one implementation; definitions in
+``docs/metrics.md``): :func:`~lasalle.metrics.final_error`, the 2 % settling time
+:func:`~lasalle.metrics.settling_time` (the last time the error is above 2 % of its initial
+value) and :func:`~lasalle.metrics.peak_input`.  This module adds the names and units the
+tables print, and one :class:`RunSummary` per run.
 """
 
 from __future__ import annotations
@@ -22,12 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import metrics
 from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude
 from ..errors import IncompatibleSystemError, ParameterError
 from ..sim import Status, Trajectory
 
-#: Default settling band: 2 % of the run's largest error.
-SETTLING_BAND = 0.02
+#: Default settling band: 2 %.
+SETTLING_BAND = metrics.SETTLING_FRACTION
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,12 +32,12 @@ class RunSummary:
     run : int
         Index in the batch.
     final_error : float
-        ``e`` at the last finite output sample (NaN if there is none) [rad] or [-].
+        ``e`` at the last finite output sample [rad] or [-].
     t_last : float
         Time of that sample [s].
     settling_time : float or None
-        2 % settling time [s]; None when the run never settles before it ends or did not
-        reach ``t_final``.
+        2 % settling time [s] (:func:`lasalle.metrics.settling_time`); None where that is
+        ``inf``: the run never settles before it ends or did not reach ``t_final``.
     peak_u : float
         ``max_t |u(t)|`` (Euclidean norm over the inputs) over the finite samples.
     status : Status
@@ -93,23 +86,23 @@ def error_measure(traj: Trajectory) -> ErrorMeasure:
 def tracking_error(traj: Trajectory) -> NDArray[np.float64]:
     """Distance to the set point, ``(B, T)`` (NaN where the run has stopped).
 
+    The same as :func:`lasalle.metrics.error_signal`.
+
     Raises
     ------
     IncompatibleSystemError
-        If the controller is not one of lasalle's.
+        If the controller has no set point or is not one of lasalle's.
     """
-    c = traj.controller
-    if isinstance(c, PassivityArm):
-        return np.linalg.norm(traj.x[..., :2] - c.q_ref, axis=-1)
-    if isinstance(c, BacksteppingScalarArm):
-        return np.abs(traj.x[..., 0] - c.q_ref)
-    if isinstance(c, PassivityAttitude):
-        return np.linalg.norm(traj.x[..., :3], axis=-1)
-    raise IncompatibleSystemError(f"no error measure for controller {type(c).__name__}")
+    return metrics.error_signal(traj)
 
 
 def settling_time(t: NDArray[np.float64], e: NDArray[np.float64], band: float = SETTLING_BAND) -> float | None:
-    """First time after which ``e`` stays within ``band * max(e)``; None if it never does.
+    """Sampled settling time of one error series: the first sample after the last one above
+    ``band * max(e)``; None if the last sample is still above.
+
+    An array-level helper kept for callers that hold bare samples; it shares its search with
+    :func:`lasalle.metrics.settling_time`, which is the definition the tables use (relative to
+    the initial error, with the crossing interpolated between samples).
 
     Parameters
     ----------
@@ -127,39 +120,35 @@ def settling_time(t: NDArray[np.float64], e: NDArray[np.float64], band: float = 
     """
     if not 0.0 < band < 1.0:
         raise ParameterError(f"band must lie in (0, 1); got {band}")
+    e = np.asarray(e, dtype=np.float64)
     if e.size == 0:
         return None
-    peak = float(np.max(e))
-    if peak == 0.0:
-        return float(t[0])
-    outside = np.flatnonzero(e > band * peak)
-    if outside.size == 0:
-        return float(t[0])
-    k = int(outside[-1]) + 1
-    return None if k >= e.size else float(t[k])
+    level = np.array([band * float(np.max(e))])
+    k = int(metrics._last_above(e[None, :], np.ones((1, e.size), dtype=bool), level)[0])
+    if k + 1 >= e.size:
+        return None
+    return float(t[k + 1])
 
 
 def summarize(traj: Trajectory, *, band: float = SETTLING_BAND) -> tuple[RunSummary, ...]:
-    """One :class:`RunSummary` per run of ``traj``."""
-    err = tracking_error(traj)
-    unorm = np.linalg.norm(traj.u, axis=-1)
-    valid = traj.valid & np.isfinite(err) & np.isfinite(unorm)
-    out = []
-    for b in range(traj.n_runs):
-        keep = valid[b]
-        status = Status(int(traj.status[b]))
-        if not keep.any():
-            final, t_last, ts, peak = np.nan, 0.0, None, np.nan
-        else:
-            idx = np.flatnonzero(keep)
-            final = float(err[b, idx[-1]])
-            t_last = float(traj.t[idx[-1]])
-            peak = float(np.max(unorm[b, keep]))
-            ts = settling_time(traj.t[keep], err[b, keep], band) if status is Status.OK else None
-        out.append(
-            RunSummary(
-                run=b, final_error=final, t_last=t_last, settling_time=ts, peak_u=peak,
-                status=status, description=traj.describe_status(b),
-            )
+    """One :class:`RunSummary` per run of ``traj``; ``band`` is the settling fraction.
+
+    Raises
+    ------
+    ParameterError
+        If ``band`` is not in (0, 1).
+    IncompatibleSystemError
+        If the controller has no set point.
+    """
+    final = metrics.final_error(traj)
+    ts = metrics.settling_time(traj, fraction=band)
+    peak = metrics.peak_input(traj)
+    _, n = metrics._valid_prefix(traj)
+    return tuple(
+        RunSummary(
+            run=b, final_error=float(final[b]), t_last=float(traj.t[n[b] - 1]),
+            settling_time=float(ts[b]) if np.isfinite(ts[b]) else None, peak_u=float(peak[b]),
+            status=Status(int(traj.status[b])), description=traj.describe_status(b),
         )
-    return tuple(out)
+        for b in range(traj.n_runs)
+    )
