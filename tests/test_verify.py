@@ -444,3 +444,25 @@ def test_replace_keeps_other_bounds():
     assert cert_box.to_dict()["dq"] == [-5.0, 5.0]
     assert cert_box.to_dict()["xi"] == [-8.0, 8.0]
     assert dataclasses.replace(cert_box, lower=(0.0, 0.0, 0.0)).lower == (0.0, 0.0, 0.0)
+
+
+def backstepping_cross_term(pp, pc, q, dq, xi):
+    """The Lyapunov law plus cos(q) dq: V1_dot = -dq^2 - k z^2 + cos(q) dq z, <= 0 for k >= 1/4
+    (|cos(q) dq z| <= (dq^2 + z^2)/2 for k = 1), which no rule shows."""
+    return bs.backstepping_control(pp, pc, q, dq, xi) + np.cos(q) * dq
+
+
+def test_true_but_unprovable_rate_is_unknown_and_its_region_is_limited_by_the_box():
+    plant, ctrl = L.ScalarArm(), L.BacksteppingScalarArm(law="lyapunov", k=1.0)
+    cert = L.verify(plant, ctrl, control=backstepping_cross_term)
+    assert cert.verdict is Verdict.UNKNOWN and cert.counterexample is None
+    r = cert.region
+    assert r.limited_by == "box" and r.c > 0 and r.samples == RegionOptions().samples
+    # c is the least V on the faces of the box: no state of a face has a smaller V
+    box = cert.box
+    for i in range(3):
+        for side in (box.lower[i], box.upper[i]):
+            X = states_in(box, 4000, i)
+            X[:, i] = side
+            assert np.min(ctrl.V(plant, X)) >= r.c * (1 - 1e-9)
+    assert any(abs(r.witness[i] - b) < 1e-12 for i in range(3) for b in (box.lower[i], box.upper[i]))

@@ -18,6 +18,9 @@ product / sum         signs multiply; a sum of terms of one sign keeps it
 positive functions    ``exp``, ``cosh`` > 0; ``tanh`` has its argument's sign
 quadratic form        the terms of degree two in the coordinates, ``-(v^T P v)`` with ``P``
                       positive semidefinite (every principal minor shown ``>= 0``)
+grouping              when single terms fail: the terms regrouped by their monomial in the
+                      coordinates, ``c(x) m(x)``, each group judged as a whole (e.g.
+                      ``-(3 + cos q) dq**2``), then the quadratic form on the groups
 ====================  =====================================================================
 
 Anything else is *not shown*: the verifier then searches for a counterexample.
@@ -131,8 +134,8 @@ def sign(e: sp.Expr, why: list[str]) -> Sign | None:
     if isinstance(e, sp.Abs):
         return NONNEG
     if isinstance(e, sp.log):
-        s = sign(sp.expand(e.args[0] - 1), why)
-        return s
+        s = sign(sp.expand(e.args[0] - 1), why)  # log a >= 0 for a >= 1 (and > 0 for a > 1)
+        return s if s is not None and s <= NONNEG else None
     return None
 
 
@@ -300,24 +303,44 @@ def decompose(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Decomposition:
             sp.Integer(0), num, den, den_why_text, (Term(sp.Integer(0), "V_dot = 0 identically", True),), True
         )
     parts = sp.Add.make_args(num)
+    covered, ok = _cover(parts, variables)
+    if not ok:
+        grouped, ok_grouped = _cover(_group_by_monomial(parts, variables), variables)
+        if ok_grouped:
+            covered, ok = grouped, True
+    terms = tuple(Term(t / den, r or "no rule shows this term <= 0", r is not None) for t, r in covered)
+    return Decomposition(simplified, num, den, den_why_text, terms, den_ok and ok)
+
+
+def _cover(parts: Sequence[sp.Expr], variables: Sequence[sp.Symbol]) -> tuple[list[tuple[sp.Expr, str | None]], bool]:
+    """Each part with the rule that shows it <= 0 (None if none), the degree-two parts as one
+    quadratic form when that covers the rest; and whether every part is covered."""
     shown: list[tuple[sp.Expr, str | None]] = []
     for t in parts:
         why: list[str] = []
         s = sign(t, why)
         ok = s is not None and s <= NONPOS
-        rule = ", ".join(dict.fromkeys(why))
-        shown.append((t, (f"{rule} => <= 0" if ok else None)))
+        shown.append((t, (f"{', '.join(dict.fromkeys(why))} => <= 0" if ok else None)))
     bad = [t for t, r in shown if r is None]
+    if not bad:
+        return shown, True
     quad = [t for t in parts if _quadratic_monomial(t, variables) is not None]
-    terms: list[Term] = []
-    if bad and all(t in quad for t in bad):
+    if all(t in quad for t in bad):
         ok, text, _ = _quadratic_form(quad, variables)
         if ok:
-            for t, r in shown:
-                if t not in quad:
-                    terms.append(Term(t / den, r, True))  # type: ignore[arg-type]
-            terms.append(Term(sp.Add(*quad) / den, text, True))
-            return Decomposition(simplified, num, den, den_why_text, tuple(terms), den_ok)
-    for t, r in shown:
-        terms.append(Term(t / den, r or "no rule shows this term <= 0", r is not None))
-    return Decomposition(simplified, num, den, den_why_text, tuple(terms), den_ok and not bad)
+            return [(t, r) for t, r in shown if t not in quad] + [(sp.Add(*quad), text)], True
+    return shown, False
+
+
+def _group_by_monomial(parts: Sequence[sp.Expr], variables: Sequence[sp.Symbol]) -> list[sp.Expr]:
+    """The parts regrouped as ``c(x) * m(x)``, one per monomial ``m`` of the coordinates, so that a
+    state-dependent coefficient such as ``-(p1 + 2 p3 cos q)`` of ``dq**2`` is judged as a whole."""
+    vs = set(variables)
+    groups: dict[sp.Expr, list[sp.Expr]] = {}
+    for t in parts:
+        mono, coeff = [], []
+        for f in sp.Mul.make_args(t):
+            b, p = f.as_base_exp()
+            (mono if b in vs and p.is_Integer and p > 0 else coeff).append(f)
+        groups.setdefault(sp.Mul(*mono), []).append(sp.Mul(*coeff))
+    return [sp.Mul(sp.Add(*cs), m) for m, cs in groups.items()]
