@@ -4,21 +4,19 @@ Every function takes a Trajectory (from :func:`lasalle.simulate` or built by han
 one number per run, batch first and never squeezed (``(B,)`` also for ``B = 1``).  The error is
 the distance to the controller's set point:
 
-==========================  ===============================================  =========
-controller                  error ``e(t)``; components ``y_i - r_i``          unit
-==========================  ===============================================  =========
-PassivityArm                ``|q - q_ref|`` (Euclidean); ``q1 - q_ref1, q2 - q_ref2``  [rad]
-BacksteppingScalarArm       ``|q - q_ref|``; ``q - q_ref``                   [rad]
-PassivityAttitude           ``|rho|`` (set point 0); ``rho1, rho2, rho3``    [-]
-==========================  ===============================================  =========
+* ``PassivityArm``: ``e = |q - q_ref|`` (Euclidean) [rad]; components ``q1 - q_ref1``,
+  ``q2 - q_ref2``;
+* ``BacksteppingScalarArm``: ``e = |q - q_ref|`` [rad]; component ``q - q_ref``;
+* ``PassivityAttitude``: ``e = |rho|`` [-] (set point 0); components ``rho1, rho2, rho3``.
 
 **Stopped runs.**  A run that did not reach ``t_final`` has NaN rows after its ``t_end``.  Every
 metric is computed on the *valid prefix*: the output samples up to (not including) the first
 row whose state or input is not finite.  :func:`settling_time` also returns ``inf`` for every
 run whose status is not OK, since "settled" is a claim about the whole horizon.
 
-**No NaN.**  The results are finite or ``+inf`` (settling time only), so that CSV, JSON and
-Zarr writers never see NaN.  A run without a single valid sample raises.
+**No NaN.**  The results are finite or ``+inf`` (settling time only), so that CSV and Zarr
+writers never see NaN (strict JSON has no ``inf`` either: map it to ``null`` when writing).  A
+run without a single valid sample raises.
 
 The definitions, with worked examples, are in ``docs/metrics.md``.
 """
