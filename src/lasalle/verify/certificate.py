@@ -46,8 +46,10 @@ class Box:
 
     Raises
     ------
+    ShapeError
+        If the lengths differ.
     ParameterError
-        If the lengths differ, a bound is not finite, or ``lower >= upper`` somewhere.
+        If a bound is not finite, or ``lower >= upper`` somewhere.
     """
 
     names: tuple[str, ...]
@@ -78,7 +80,7 @@ class Box:
             upper=tuple(float(c) + float(h) for c, h in zip(center, half_widths)),
         )
 
-    def replace(self, bounds: Mapping[str, tuple[float, float]]) -> Box:
+    def with_bounds(self, bounds: Mapping[str, tuple[float, float]]) -> Box:
         """This box with the bounds of some states replaced: ``{"dq": (-5, 5)}``.
 
         Raises

@@ -140,7 +140,7 @@ def _box(loop: ClosedLoop, box: Box | Mapping[str, tuple[float, float]] | None) 
             raise ParameterError(f"box must be over the states {list(loop.box.names)}; got {list(box.names)}")
         return box
     if isinstance(box, Mapping):
-        return loop.box.replace(box)
+        return loop.box.with_bounds(box)
     raise ParameterError(f"box must be a Box or a mapping state -> (lower, upper); got {box!r}")
 
 

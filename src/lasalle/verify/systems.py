@@ -226,7 +226,8 @@ def closed_loop(plant: Any, controller: Any, *, control: Callable[..., Any] | No
     Parameters
     ----------
     plant, controller
-        One of lasalle's three designed pairs (a subclass of either works too).
+        One of lasalle's three designed pairs. A subclass is verified with its base class's
+        formulas (an overridden ``u`` is not seen): pass ``control=`` for another law.
     control : formula, optional
         A law replacing the controller's, with the signature of its law formula
         (``arm_control(pp, pc, q1, q2, dq1, dq2) -> (u1, u2)``,
