@@ -35,8 +35,9 @@ def _panel(ax, cert: Certificate, base: np.ndarray, points: int, title: str) -> 
             ax.contour(A, B, V, levels=levels, colors="0.6", linewidths=0.6)
     if cert.region is not None and cert.region.c > 0:
         ax.contour(A, B, V, levels=[cert.region.c], colors="C0", linewidths=2.0)
-    eq = cert.equilibrium
-    ax.plot(eq[i], eq[j], "k+", markersize=10, markeredgewidth=1.5)
+    eq = np.array(cert.equilibrium, dtype=float)
+    if np.allclose(np.delete(eq, [i, j]), np.delete(base, [i, j])):
+        ax.plot(eq[i], eq[j], "k+", markersize=10, markeredgewidth=1.5)
     cx = cert.counterexample
     if cx is not None and np.allclose(np.delete(np.array(cx.x), [i, j]), np.delete(base, [i, j])):
         ax.plot(cx.x[i], cx.x[j], "k*", markersize=12)
@@ -74,7 +75,8 @@ def plot_region(cert: Certificate, *, points: int = 201, width: float = 10.0) ->
     i, j = cert.slice
     for ax, (base, where) in zip(axes, panels):
         others = [f"{n} = {base[k]:g}" for k, n in enumerate(cert.box.names) if k not in (i, j)]
-        _panel(ax, cert, base, points, f"{where}: " + ", ".join(others))
+        lines = [", ".join(others[k:k + 3]) for k in range(0, len(others), 3)]
+        _panel(ax, cert, base, points, "\n".join([where + ":"] + lines))
     handles = [
         Patch(facecolor="#f4a3a3", label="V_dot > 0"),
         Line2D([], [], color="0.6", linewidth=0.6, label="level curves of V"),

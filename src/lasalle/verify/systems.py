@@ -119,7 +119,7 @@ def _two_link(plant: TwoLinkArm, ctrl: PassivityArm, control: Callable[..., Any]
     V_dot0 = sp.Add(*[sp.diff(V, s) * fs for s, fs in zip(x, f0)])
     passivity = Passivity(
         nu=nu, y=(dq1, dq2), V_dot=V_dot0,
-        meaning="u = g(q) - Kp e + nu (the law with k1 = 0 plus a free input nu), output y = dq",
+        meaning="u = (the law with k1 = 0) + nu = g(q) - Kp e + nu, a free input nu, output y = dq",
     )
     qr = tuple(float(v) for v in ctrl.q_ref)
     box = Box.around(plant.state_names, (*qr, 0.0, 0.0), (np.pi, np.pi, 3.0, 3.0))
@@ -202,8 +202,8 @@ def _rigid_body(plant: RigidBody, ctrl: PassivityAttitude, control: Callable[...
     V_dot0 = sp.Add(*[sp.diff(V, s) * fs for s, fs in zip(x, f0)])
     passivity = Passivity(
         nu=nu, y=tuple(w), V_dot=V_dot0,
-        meaning="u = nu - (dW/drho H(rho))^T term of the law (the law with k2 = 0 plus a free input nu), "
-        "output y = omega",
+        meaning="u = (the law with k2 = 0) + nu, a free input nu (for the derived law "
+        "u = nu - H(rho)^T grad W), output y = omega",
     )
     box = Box.around(plant.state_names, (0.0,) * 6, (1.0,) * 6)
     return ClosedLoop(
