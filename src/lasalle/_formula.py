@@ -77,15 +77,21 @@ def discard_stale_cache(dispatchers: Iterable[Any]) -> None:
             continue
 
 
-def pure(f: Any, namespace: Any = np) -> Callable[..., Any]:
+def pure(f: Any, namespace: Any = np, *, constant: Callable[[float], Any] | None = None) -> Callable[..., Any]:
     """Return the pure-Python form of formula ``f`` with ``np`` bound to ``namespace``.
+
+    Every formula it calls, by name or through a module attribute (``tl.gravity_entries``),
+    is rebound the same way, so nothing compiled is ever called.
 
     Parameters
     ----------
-    f : numba dispatcher made by :data:`formula`
+    f : numba dispatcher made by :data:`formula`, or a plain Python function
         The formula.
     namespace : module-like, default numpy
-        Object providing ``cos``, ``sin``, ``tanh``, ``log``, ``sqrt`` ... used for ``np``.
+        Object providing ``cos``, ``sin``, ``tanh``, ``log``, ``log1p``, ``sqrt`` ... for ``np``.
+    constant : callable, optional
+        Applied to every float literal of the code (e.g. ``0.25 -> Rational(1, 4)`` for
+        exact symbolic work); default: literals unchanged.
 
     Returns
     -------
@@ -95,18 +101,53 @@ def pure(f: Any, namespace: Any = np) -> Callable[..., Any]:
     Raises
     ------
     TypeError
-        If ``f`` is not a compiled formula.
+        If ``f`` is neither a compiled formula nor a Python function.
     """
-    if not isinstance(f, CPUDispatcher):
+    if isinstance(f, CPUDispatcher):
+        f = f.py_func
+    if not isinstance(f, types.FunctionType):
         raise TypeError(f"pure() expects a function decorated with @formula; got {f!r}")
-    return _rebind(f.py_func, namespace)
+    return _rebind(f, namespace, constant, {})
 
 
-def _rebind(fn: types.FunctionType, namespace: Any) -> types.FunctionType:
+class _ModuleView:
+    """A module whose formulas come back rebound (its other attributes unchanged)."""
+
+    def __init__(self, module: types.ModuleType, namespace: Any, constant: Any, memo: dict[Any, Any]) -> None:
+        self._args = (module, namespace, constant, memo)
+
+    def __getattr__(self, name: str) -> Any:
+        module, namespace, constant, memo = self._args
+        obj = getattr(module, name)
+        if isinstance(obj, CPUDispatcher):
+            return _rebind(obj.py_func, namespace, constant, memo)
+        return obj
+
+
+def _code_with_constants(code: types.CodeType, constant: Callable[[float], Any]) -> types.CodeType:
+    consts = []
+    for c in code.co_consts:
+        if isinstance(c, float):
+            c = constant(c)
+        elif isinstance(c, types.CodeType):
+            c = _code_with_constants(c, constant)
+        consts.append(c)
+    return code.replace(co_consts=tuple(consts))
+
+
+def _rebind(fn: types.FunctionType, namespace: Any, constant: Any, memo: dict[Any, Any]) -> types.FunctionType:
+    """``fn`` with ``np`` -> ``namespace`` and its formula calls rebound (memo: per call of pure)."""
+    if fn in memo:
+        return memo[fn]
     glb = dict(fn.__globals__)
     glb["np"] = namespace
+    code = fn.__code__ if constant is None else _code_with_constants(fn.__code__, constant)
+    out = types.FunctionType(code, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    memo[fn] = out
     for name in fn.__code__.co_names:
         obj = glb.get(name)
         if isinstance(obj, CPUDispatcher):
-            glb[name] = _rebind(obj.py_func, namespace)
-    return types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+            glb[name] = _rebind(obj.py_func, namespace, constant, memo)
+        elif isinstance(obj, types.ModuleType) and obj is not np and obj.__name__.startswith("lasalle."):
+            glb[name] = _ModuleView(obj, namespace, constant, memo)
+    return out
