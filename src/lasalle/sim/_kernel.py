@@ -117,24 +117,25 @@ def _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V
 
 @njit(**JIT_OPTIONS)
 def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final,
-                  method, settings, out_x, out_u, out_V, out_S, mon):
+                  method, settings, out_x, out_u, out_V, monitored):
     """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected).
 
     ``control, plant, storage, event, switch, supply`` are the system's functions from
     ``_systems``; ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
     ``method = (c, A, b, b_err, dense)``; ``settings = (adaptive, has_dense, error_order, dt,
-    rtol, atol, first_step, max_step, max_steps, Ts, bound, monitor)``.
+    rtol, atol, first_step, max_step, max_steps, Ts, bound)``.
 
-    With ``monitor``, every accepted step also checks the storage function: a rise of ``V``
+    With ``monitored = (S_row, mon_row)`` (None: no monitoring, and that branch is pruned at
+    compile time, so an unmonitored run pays nothing), every accepted step also checks the storage function: a rise of ``V``
     over one step beyond the step's tolerance ``|V(y_new + err) - V(y_new)|`` (``err`` the
     local error estimate; ``h (k_s - k_0) / 2`` for fixed-step methods) is counted, and the
     passivity inequality ``V(t) - V(0) <= S(t) + sum of tolerances`` is checked with
     ``S = int nu^T y dt`` integrated by the method's own quadrature of the stage supplies.
-    ``out_S`` gets ``S`` at the output times (cubic Hermite within a step); ``mon`` gets
+    ``S_row`` gets ``S`` at the output times (cubic Hermite within a step); ``mon_row`` gets
     ``[largest rise excess, its time, rises counted, smallest passivity margin, its time]``.
     """
     c, A, b, e, dense = method
-    adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound, monitor = settings
+    adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound = settings
     literally(n)
     literally(m)
     literally(NP)
@@ -171,12 +172,12 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     n_rise = 0
     margin_min = np.inf
     t_margin = np.nan
-    if monitor:
+    if monitored is not None:
         Wq[0] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
     while j < T and t_eval[j] <= 0.0:
         _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V)
-        if monitor:
-            out_S[j] = 0.0
+        if monitored is not None:
+            monitored[0][j] = 0.0
         j += 1
 
     if adaptive:
@@ -214,7 +215,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
             for k in range(n):
                 K[i, k] = f[k]
-            if monitor:
+            if monitored is not None:
                 Wq[i] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
         for k in range(n):
             acc = 0.0
@@ -281,7 +282,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
 
         S_step = 0.0
         W_end = 0.0
-        if monitor:
+        if monitored is not None:
             for q in range(s):
                 S_step += b[q] * Wq[q]
             S_step *= h_use
@@ -293,14 +294,14 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             theta = (t_eval[j] - t) / h_use
             _interpolate(theta, y, y_new, K, h_use, has_dense, dense, s, n, y_stage)
             _emit(control, storage, n, m, j, pp, pc, y_stage, zoh, u_hold, out_x, out_u, out_V)
-            if monitor:  # cubic Hermite from S and its rate at the step's ends
+            if monitored is not None:  # cubic Hermite from S and its rate at the step's ends
                 t2 = theta * theta
                 t3 = t2 * theta
-                out_S[j] = (S_cum + (-2.0 * t3 + 3.0 * t2) * S_step
+                monitored[0][j] = (S_cum + (-2.0 * t3 + 3.0 * t2) * S_step
                             + h_use * ((t3 - 2.0 * t2 + theta) * Wq[0] + (t3 - t2) * W_end))
             j += 1
 
-        if monitor:
+        if monitored is not None:
             if not adaptive:
                 for k in range(n):
                     err[k] = 0.5 * h_use * (K[s, k] - K[0, k])
@@ -342,8 +343,8 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             next_sample = k_sample * Ts
         while j < T and t_eval[j] <= t_new + tol_t:
             _emit(control, storage, n, m, j, pp, pc, y_new, zoh, u_hold, out_x, out_u, out_V)
-            if monitor:
-                out_S[j] = S_cum
+            if monitored is not None:
+                monitored[0][j] = S_cum
             j += 1
 
         if changed or hit_sample:
@@ -357,7 +358,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             y[k] = y_new[k]
         t = t_new
         n_steps += 1
-        if monitor:
+        if monitored is not None:
             Wq[0] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
 
         if adaptive:
@@ -381,24 +382,31 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
                 break
         else:
             h = dt  # back to the fixed step after a step shortened to an event
-    if monitor:
-        mon[0] = rise_max
-        mon[1] = t_rise
-        mon[2] = n_rise
-        mon[3] = margin_min
-        mon[4] = t_margin
+    if monitored is not None:
+        monitored[1][0] = rise_max
+        monitored[1][1] = t_rise
+        monitored[1][2] = n_rise
+        monitored[1][3] = margin_min
+        monitored[1][4] = t_margin
     return status, t, n_steps, n_rejected
 
 
 @njit(**JIT_OPTIONS)
-def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
-    """Integrate runs ``lo <= i < hi`` of the batch into ``outputs``."""
-    out_x, out_u, out_V, status, t_end, n_steps, n_rejected, out_S, mon = outputs
+def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
+    """Integrate runs ``lo <= i < hi`` of the batch into ``outputs`` (and ``monitored``: None or
+    ``(S (B, T), mon (B, 5))``)."""
+    out_x, out_u, out_V, status, t_end, n_steps, n_rejected = outputs
     for i in range(lo, hi):
-        st, te, ns, nr = integrate_one(
-            control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
-            method, settings, out_x[i], out_u[i], out_V[i], out_S[i], mon[i]
-        )
+        if monitored is None:
+            st, te, ns, nr = integrate_one(
+                control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
+                method, settings, out_x[i], out_u[i], out_V[i], None,
+            )
+        else:
+            st, te, ns, nr = integrate_one(
+                control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
+                method, settings, out_x[i], out_u[i], out_V[i], (monitored[0][i], monitored[1][i]),
+            )
         status[i] = st
         t_end[i] = te
         n_steps[i] = ns
@@ -410,58 +418,58 @@ def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo,
 # ENTRY_SHAPES, the plants and the controllers.  Literals, not module constants: only
 # literals reach the callee as compile-time constants.
 @njit(**JIT_OPTIONS)
-def run_two_link(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def run_two_link(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """``_run_range`` for TwoLinkArm under PassivityArm."""
     _run_range(
         S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_event, S.no_switch, S.two_link_supply,
-        4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+        4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
     )
 
 
 @njit(**JIT_OPTIONS)
-def run_scalar_arm(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def run_scalar_arm(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """``_run_range`` for ScalarArm under BacksteppingScalarArm."""
     _run_range(
         S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_event, S.no_switch, S.no_supply,
-        3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+        3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
     )
 
 
 @njit(**JIT_OPTIONS)
-def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """``_run_range`` for RigidBody under PassivityAttitude."""
     _run_range(
         S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_event, S.rigid_body_switch,
         S.rigid_body_supply,
-        6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+        6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
     )
 
 
 @njit(**JIT_OPTIONS)
-def run_two_link_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def run_two_link_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """``_run_range`` for TwoLinkArm under ZeroInput."""
     _run_range(
         S.zero_two, S.two_link_plant, S.two_link_energy, S.no_event, S.no_switch, S.two_link_free_supply,
-        4, 2, 9, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+        4, 2, 9, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
     )
 
 
 @njit(**JIT_OPTIONS)
-def run_scalar_arm_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def run_scalar_arm_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """``_run_range`` for ScalarArm under ZeroInput."""
     _run_range(
         S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_event, S.no_switch, S.scalar_arm_free_supply,
-        3, 1, 2, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+        3, 1, 2, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
     )
 
 
 @njit(**JIT_OPTIONS)
-def run_rigid_body_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs):
+def run_rigid_body_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """``_run_range`` for RigidBody under ZeroInput."""
     _run_range(
         S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_event, S.rigid_body_switch,
         S.rigid_body_free_supply,
-        6, 3, 20, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+        6, 3, 20, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
     )
 
 

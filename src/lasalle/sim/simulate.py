@@ -231,14 +231,15 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
         (solver.first_step or 0.0) if adaptive else 0.0,
         solver.max_step if adaptive else np.inf,
         solver.max_steps if adaptive else np.iinfo(np.int64).max,
-        Ts, bound, monitor,
+        Ts, bound,
     )
-    out_S = np.full((B, T), np.nan) if monitor else np.zeros((B, 1))
-    mon = np.full((B, 5), np.nan)
-    outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej, out_S, mon)
+    outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej)
+    out_S = np.full((B, T), np.nan) if monitor else None
+    mon = np.full((B, 5), np.nan) if monitor else None
+    monitored = (out_S, mon) if monitor else None
     discard_stale_cache(kern.ENTRY_POINTS.values())
     entry = kern.ENTRY_POINTS[sys]
-    _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs), B)
+    _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs, monitored), B)
     return Trajectory(
         t=te, x=out_x, u=out_u, V=out_V, status=status, t_end=t_end, n_steps=n_steps,
         n_rejected=n_rej, plant=plant, controller=controller, solver=solver,
