@@ -35,6 +35,12 @@ def _rhs(control, plant, pp, pc, x, zoh, u_hold):
 
 
 @njit(**JIT_OPTIONS)
+def _rhs_call(control, plant, pp, pc, x, zoh, u_hold):
+    """:func:`_rhs` as a call, for the rare evaluations outside the stage loop (less code)."""
+    return _rhs(control, plant, pp, pc, x, zoh, u_hold)
+
+
+@njit(**JIT_OPTIONS)
 def _rms(v, y, y2, rtol, atol):
     """RMS of ``v / (atol + rtol max(|y|, |y2|))`` (the error norm of scipy's RK45)."""
     acc = 0.0
@@ -55,7 +61,7 @@ def _initial_step(control, plant, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, err
     y1 = np.empty(n)
     for k in range(n):
         y1[k] = y[k] + h0 * f0[k]
-    f1 = _rhs(control, plant, pp, pc, to_fixed_tuple(y1, n), zoh, u_hold)
+    f1 = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y1, n), zoh, u_hold)
     for k in range(n):
         y1[k] = f1[k] - f0[k]
     d2 = _rms(y1, y, y, rtol, atol) / h0
@@ -157,7 +163,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     u_hold = control(pp, pc, to_fixed_tuple(y, n))
     k_sample = 1
     next_sample = Ts if zoh else np.inf
-    f = _rhs(control, plant, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+    f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
     for k in range(n):
         K[0, k] = f[k]
 
@@ -206,25 +212,24 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             clipped = True
         t_new = t_bound if clipped else t + h_use
 
-        for i in range(1, s):
+        # Stages 1 .. s-1, then the solution y_new and its derivative (the FSAL stage s): one
+        # loop, so the closed-loop right-hand side is inlined at a single place.
+        for i in range(1, s + 1):
+            target = y_stage if i < s else y_new
             for k in range(n):
                 acc = 0.0
-                for q in range(i):
-                    acc += A[i, q] * K[q, k]
-                y_stage[k] = y[k] + h_use * acc
-            f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
+                if i < s:
+                    for q in range(i):
+                        acc += A[i, q] * K[q, k]
+                else:
+                    for q in range(s):
+                        acc += b[q] * K[q, k]
+                target[k] = y[k] + h_use * acc
+            f = _rhs(control, plant, pp, pc, to_fixed_tuple(target, n), zoh, u_hold)
             for k in range(n):
                 K[i, k] = f[k]
-            if monitored is not None:
+            if monitored is not None and i < s:
                 Wq[i] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
-        for k in range(n):
-            acc = 0.0
-            for q in range(s):
-                acc += b[q] * K[q, k]
-            y_new[k] = y[k] + h_use * acc
-        f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
-        for k in range(n):
-            K[s, k] = f[k]
 
         if adaptive:
             acc2 = 0.0
@@ -348,7 +353,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             j += 1
 
         if changed or hit_sample:
-            f = _rhs(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+            f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
             for k in range(n):
                 K[0, k] = f[k]
         else:
