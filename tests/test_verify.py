@@ -466,3 +466,27 @@ def test_true_but_unprovable_rate_is_unknown_and_its_region_is_limited_by_the_bo
             X[:, i] = side
             assert np.min(ctrl.V(plant, X)) >= r.c * (1 - 1e-9)
     assert any(abs(r.witness[i] - b) < 1e-12 for i in range(3) for b in (box.lower[i], box.upper[i]))
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_symbolic_rate_matches_the_compiled_right_hand_side(certificates, name):
+    """The issue's oracle: SymPy's V_dot equals the derivative of V along the *compiled* closed
+    loop.  The kernel integrates from x0 (Dopri5, rtol 1e-12); two central differences of V
+    around t = h, Richardson-combined, approximate V_dot at x(h) with error O(h^4)."""
+    plant, ctrl, _ = VARIANTS[name]
+    cert = certificates[name]
+    rng = np.random.default_rng(7)
+    lo, hi = np.array(cert.box.lower), np.array(cert.box.upper)
+    x0 = lo + (hi - lo) * rng.uniform(0.2, 0.8, (4, len(lo)))
+    if isinstance(plant, L.RigidBody):
+        x0[:, :3] *= 0.5  # stay inside |rho| < 1, away from an MRP shadow switch in the window
+    h = 1e-4
+    t = [0.0, h / 2, h, 3 * h / 2, 2 * h]
+    tr = L.simulate(plant, ctrl, x0, 2 * h, solver=L.Dopri5(rtol=1e-12, atol=1e-14), t_eval=t)
+    assert np.all(tr.ok)
+    d_wide = (tr.V[:, 4] - tr.V[:, 0]) / (2 * h)
+    d_narrow = (tr.V[:, 3] - tr.V[:, 1]) / h
+    fd = (4 * d_narrow - d_wide) / 3
+    sym = cert.V_dot_at(tr.x[:, 2])
+    # the kernel's error in V over the window (~1e-12 |V|) divided by h sets the floor
+    np.testing.assert_allclose(sym, fd, rtol=1e-6, atol=1e-6 * (1.0 + np.abs(tr.V[:, 2])).max())
