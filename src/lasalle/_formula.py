@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import sys
 import types
 from collections.abc import Iterable
 from pathlib import Path
@@ -46,35 +47,52 @@ def source_digest() -> str:
     return h.hexdigest()[:16]
 
 
+def compiled_dispatchers() -> list[Any]:
+    """Every Numba dispatcher defined in the package's loaded compiled modules."""
+    out = []
+    for name, module in list(sys.modules.items()):
+        if module is None or not name.startswith("lasalle.") or name.split(".")[1] not in COMPILED_PACKAGES:
+            continue
+        for obj in vars(module).values():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name:
+                out.append(obj)
+    return out
+
+
 def discard_stale_cache(dispatchers: Iterable[Any]) -> None:
-    """Delete Numba's cached machine code of ``dispatchers`` if any package source changed.
+    """Delete Numba's cached machine code of the package if any compiled source changed.
 
     Numba invalidates a cached function only when *its own* file changes, but the kernels
-    inline formulas from other files.  The cache directory of each entry point therefore
-    carries a stamp named after :func:`source_digest`; when the stamp is missing, the cached
-    ``.nbi``/``.nbc`` files of that module are removed, so they are recompiled from the
-    current sources.  Failing to clean (a read-only directory) leaves Numba's own behaviour.
+    inline, and the formulas call, functions of other files.  The cache directory of each
+    entry point in ``dispatchers`` therefore carries a stamp named after
+    :func:`source_digest`; when a stamp is missing, the cached ``.nbi``/``.nbc`` files of every
+    compiled module of the package (:func:`compiled_dispatchers`) are removed, so everything
+    is recompiled from the current sources.  Failing to clean (a read-only directory) leaves
+    Numba's own behaviour.
     """
     digest = source_digest()
+    stamps = []
     for d in dispatchers:
-        cache = getattr(d, "_cache", None)
-        path = getattr(cache, "_cache_path", None)
-        if path is None:
-            continue
-        folder = Path(path)
-        stamp = folder / f"lasalle-{digest}.stamp"
-        if stamp.exists():
-            continue
-        module = d.py_func.__module__.rsplit(".", 1)[-1]
-        try:
-            for old in folder.glob(f"{module}.*.nb[ic]"):
+        path = getattr(getattr(d, "_cache", None), "_cache_path", None)
+        if path is not None:
+            stamps.append(Path(path) / f"lasalle-{digest}.stamp")
+    if all(stamp.exists() for stamp in stamps):
+        return
+    try:
+        for d in compiled_dispatchers():
+            path = getattr(getattr(d, "_cache", None), "_cache_path", None)
+            if path is None:
+                continue
+            module = d.py_func.__module__.rsplit(".", 1)[-1]
+            for old in Path(path).glob(f"{module}.*.nb[ic]"):
                 old.unlink(missing_ok=True)
-            for old in folder.glob("lasalle-*.stamp"):
+        for stamp in stamps:
+            for old in stamp.parent.glob("lasalle-*.stamp"):
                 old.unlink(missing_ok=True)
-            folder.mkdir(parents=True, exist_ok=True)
+            stamp.parent.mkdir(parents=True, exist_ok=True)
             stamp.touch()
-        except OSError:
-            continue
+    except OSError:
+        return
 
 
 def pure(f: Any, namespace: Any = np, *, constant: Callable[[float], Any] | None = None) -> Callable[..., Any]:
