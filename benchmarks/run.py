@@ -121,6 +121,30 @@ def first_result_times() -> tuple[float, float]:
     return times[0], times[1]
 
 
+def machine_reference() -> float:
+    """Nanoseconds per iteration of a compiled libm ``cos`` loop: this machine's speed right now.
+
+    The development machines' speed varies with the host's load; quote it beside absolute
+    rates (the ratios against the baselines are measured in the same run and need no such note).
+    """
+    from numba import njit
+
+    @njit(cache=False)
+    def loop(n):
+        acc = 0.0
+        for i in range(n):
+            acc += np.cos(0.3 + 1e-9 * i)
+        return acc
+
+    loop(10)
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        loop(10_000_000)
+        best = min(best, time.perf_counter() - t0)
+    return best / 10_000_000 * 1e9
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10_000, help="runs in the lasalle batch")
@@ -129,6 +153,8 @@ def main() -> None:
 
     x0 = initial_states(args.runs)
     print(f"two-link arm, {T_FINAL:g} s per run, Dopri5 rtol {RTOL:g} atol {ATOL:g}, {os.cpu_count()} cores")
+    print(f"machine reference: a compiled cos loop takes {machine_reference():.2f} ns per iteration "
+          "(4.5 ns when this 2-core machine was at its fastest)")
     cold, warm = first_result_times()
     print(f"first result in a fresh process: cold cache {cold:.1f} s (target < 10), warm {warm:.2f} s (target < 3)")
     rate, finals = bench_lasalle(x0)
