@@ -131,8 +131,10 @@ def simulate(
     sys = system_code(plant, controller)
     x0 = _check_x0(x0, plant.n_states)
     B = x0.shape[0]
-    PP = np.ascontiguousarray(np.broadcast_to(plant.params(), (B, plant.params().shape[0])))
-    PC = np.ascontiguousarray(np.broadcast_to(controller.params(), (B, controller.params().shape[0])))
+    # Writable C-ordered copies for every B: a read-only view (what broadcasting gives for
+    # B = 1) is another Numba type and would compile the kernel a second time.
+    PP = np.repeat(plant.params()[None, :], B, axis=0)
+    PC = np.repeat(controller.params()[None, :], B, axis=0)
     if not isinstance(monitor, bool):
         raise ParameterError(f"monitor must be True or False; got {monitor!r}")
     return _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound, monitor)
