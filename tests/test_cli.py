@@ -26,24 +26,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from lasalle.cli import app
+from _cli import run
 
 TWO_LINK_COLUMNS = ["run", "t", "q1", "q2", "dq1", "dq2", "u1", "u2", "V"]
 SCALAR_ARM_COLUMNS = ["run", "t", "q", "dq", "xi", "tau", "V"]
 RIGID_BODY_COLUMNS = ["run", "t", "rho1", "rho2", "rho3", "omega1", "omega2", "omega3", "u1", "u2", "u3", "V"]
-
-
-def _runner() -> CliRunner:
-    try:  # Click < 8.2 mixes stderr into stdout unless told not to
-        return CliRunner(mix_stderr=False)  # type: ignore[call-arg]
-    except TypeError:
-        return CliRunner()
-
-
-def run(*args: str):
-    return _runner().invoke(app, [str(a) for a in args])
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:

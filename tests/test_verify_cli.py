@@ -12,23 +12,11 @@ import json
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
 import lasalle as L
-from lasalle.cli import app
+from _cli import run
 
 REQUIRED_KEYS = {"verdict", "V", "V_dot", "terms", "counterexample", "box"}
-
-
-def _runner() -> CliRunner:
-    try:  # Click < 8.2 mixes stderr into stdout unless told not to
-        return CliRunner(mix_stderr=False)  # type: ignore[call-arg]
-    except TypeError:
-        return CliRunner()
-
-
-def run(*args: str):
-    return _runner().invoke(app, [str(a) for a in args])
 
 
 def test_two_link_is_proven_exit_0(tmp_path):
