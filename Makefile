@@ -10,6 +10,11 @@ BENCH_STAMP := $(VENV)/.lasalle-bench-installed
 # pytest-xdist comes with the test extras; override e.g. `make test PYTEST_ARGS=-x`.
 PYTEST_ARGS ?= -n 2 -q
 
+# The browser tests of `lasalle serve` drive Debian's chromium through Playwright
+# (`playwright install` cannot download here); install it when it is missing.
+CHROMIUM := /usr/bin/chromium
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
 .PHONY: test report bench clean
 
 $(BIN)/python:
@@ -23,7 +28,10 @@ $(BENCH_STAMP): pyproject.toml $(STAMP)
 	$(BIN)/python -m pip install -e ".[test,bench]"
 	touch $@
 
-test: $(STAMP)
+$(CHROMIUM):
+	$(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium
+
+test: $(STAMP) | $(CHROMIUM)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 report: $(STAMP)
