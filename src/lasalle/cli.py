@@ -1028,6 +1028,14 @@ def report(
         raise typer.Exit(EXIT_RUN_FAILED)
 
 
+# ---------------------------------------------------------------------------------------------
+# lasalle sweep (cli_sweep.py) and lasalle serve (cli_serve.py) register themselves here, after
+# every shared option and system builder above is defined (they import them from this module).
+# ---------------------------------------------------------------------------------------------
+# <sweep registration>
+# <serve registration>
+
+
 def main() -> None:
     """Console entry point (``lasalle``)."""
     app(prog_name="lasalle")
