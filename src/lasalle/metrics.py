@@ -48,13 +48,34 @@ CHATTER_FLOOR = 1e-9
 # ---------------------------------------------------------------------------------------------
 # The error and the valid prefix
 # ---------------------------------------------------------------------------------------------
+def _references(traj: Trajectory, k: int) -> NDArray[np.float64]:
+    """Each run's set point ``q_ref``, ``(B, 1, k)`` (or ``(k,)`` when the runs share one).
+
+    With per-run controllers (a gain sweep), each distinct controller object is read once.
+    """
+    if traj.controllers is None:
+        return np.reshape(np.asarray(traj.controller.q_ref, dtype=np.float64), (k,))
+    seen: dict[int, NDArray[np.float64]] = {}
+    rows = []
+    for c in traj.controllers:
+        r = seen.get(id(c))
+        if r is None:
+            r = seen[id(c)] = np.reshape(np.asarray(c.q_ref, dtype=np.float64), (k,))
+        rows.append(r)
+    return np.stack(rows)[:, None, :]
+
+
 def _offsets(traj: Trajectory) -> NDArray[np.float64]:
-    """Signed offsets ``y_i(t) - r_i`` of the coordinates that have a reference, ``(B, T, k)``."""
+    """Signed offsets ``y_i(t) - r_i`` of the coordinates that have a reference, ``(B, T, k)``.
+
+    The reference is each run's own controller's (``traj.controllers``) where the runs have
+    their own, else the shared controller's.
+    """
     c = traj.controller
     if isinstance(c, PassivityArm):
-        return traj.x[..., :2] - c.q_ref
+        return traj.x[..., :2] - _references(traj, 2)
     if isinstance(c, BacksteppingScalarArm):
-        return traj.x[..., :1] - c.q_ref
+        return traj.x[..., :1] - _references(traj, 1)
     if isinstance(c, PassivityAttitude):
         return traj.x[..., :3].copy()
     if isinstance(c, ZeroInput):

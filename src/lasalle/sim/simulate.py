@@ -91,7 +91,9 @@ def simulate(
     Parameters
     ----------
     plant, controller
-        A lasalle plant and a controller designed for it.
+        A lasalle plant and a controller designed for it; or either (or both) a sequence of
+        ``B`` objects of one class, one per run, so that each run carries its own parameters
+        (a gain sweep).  Objects repeated in the sequence are read once.
     x0 : (B, n) array
         Initial states, one row per run (``B = 1`` is ``[x0]``).
     t_final : float
@@ -116,28 +118,73 @@ def simulate(
     Returns
     -------
     Trajectory
-        ``t (T,)``, ``x (B, T, n)``, ``u (B, T, m)``, ``V (B, T)``, per-run status.
+        ``t (T,)``, ``x (B, T, n)``, ``u (B, T, m)``, ``V (B, T)``, per-run status.  With
+        per-run objects, ``plant`` / ``controller`` hold run 0's and ``plants`` /
+        ``controllers`` every run's.
 
     Raises
     ------
     ShapeError
-        If ``x0`` is not ``(B, n)`` or ``t_eval`` is not 1-D.
+        If ``x0`` is not ``(B, n)``, ``t_eval`` is not 1-D, or a sequence of plants or
+        controllers does not hold ``B`` objects.
     ParameterError
         If ``t_final <= 0``, ``dt > t_final``, ``t_eval`` is outside ``[0, t_final]`` or not
         increasing, ``sample_period <= 0``, or ``x0`` is not finite.
     IncompatibleSystemError
-        If the controller and plant do not belong together.
+        If the controller and plant do not belong together, or a sequence mixes classes.
     """
-    sys = system_code(plant, controller)
-    x0 = _check_x0(x0, plant.n_states)
+    plants = _per_run("plant", plant)
+    controllers = _per_run("controller", controller)
+    plant0 = plant if plants is None else plants[0]
+    controller0 = controller if controllers is None else controllers[0]
+    sys = system_code(plant0, controller0)
+    x0 = _check_x0(x0, plant0.n_states)
     B = x0.shape[0]
     # Writable C-ordered copies for every B: a read-only view (what broadcasting gives for
     # B = 1) is another Numba type and would compile the kernel a second time.
-    PP = np.repeat(plant.params()[None, :], B, axis=0)
-    PC = np.repeat(controller.params()[None, :], B, axis=0)
+    PP = _param_rows("plant", plant0, plants, B)
+    PC = _param_rows("controller", controller0, controllers, B)
     if not isinstance(monitor, bool):
         raise ParameterError(f"monitor must be True or False; got {monitor!r}")
-    return _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound, monitor)
+    return _run(sys, plant0, controller0, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
+                monitor, plants, controllers)
+
+
+def _per_run(name: str, obj: Any) -> tuple[Any, ...] | None:
+    """``obj`` as a tuple of per-run objects of one class, or None for one shared object."""
+    if not isinstance(obj, (list, tuple)):
+        return None
+    if len(obj) == 0:
+        raise ShapeError(f"{name} must be one object or a sequence of one per run; got an empty {type(obj).__name__}")
+    cls = type(obj[0])
+    other = next((o for o in obj if type(o) is not cls), None)
+    if other is not None:
+        raise IncompatibleSystemError(
+            f"a sequence of {name}s must hold one class; got {cls.__name__} and {type(other).__name__}"
+        )
+    return tuple(obj)
+
+
+def _param_rows(name: str, first: Any, objs: tuple[Any, ...] | None, B: int) -> NDArray[np.float64]:
+    """``(B, N)`` parameter rows: the shared object's repeated, or each run's own.
+
+    Each distinct object (by identity) calls ``params()`` once, so a sweep that passes ``B``
+    references to a few gain settings pays for the settings, not for the runs.
+    """
+    if objs is None:
+        return np.repeat(first.params()[None, :], B, axis=0)
+    if len(objs) != B:
+        raise ShapeError(f"{name} sequence must hold one object per run, B = {B} (the rows of x0); got {len(objs)}")
+    index: dict[int, int] = {}
+    rows: list[NDArray[np.float64]] = []
+    which = np.empty(B, dtype=np.int64)
+    for b, o in enumerate(objs):
+        k = index.get(id(o))
+        if k is None:
+            k = index[id(o)] = len(rows)
+            rows.append(o.params())
+        which[b] = k
+    return np.ascontiguousarray(np.stack(rows)[which])
 
 
 def _check_x0(x0: ArrayLike, n: int) -> NDArray[np.float64]:
@@ -173,7 +220,7 @@ def _in_threads(work, B: int, threads: int | None = None) -> None:
 
 
 def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
-         monitor=False) -> Trajectory:
+         monitor=False, plants=None, controllers=None) -> Trajectory:
     from . import _kernel as kern
 
     t_final = finite_scalar("t_final", t_final, positive=True)
@@ -247,6 +294,7 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
         n_rejected=n_rej, plant=plant, controller=controller, solver=solver,
         sample_period=None if sample_period is None else Ts,
         monitor=_monitor(sys, mon, out_S) if monitor else None,
+        plants=plants, controllers=controllers,
     )
 
 

@@ -78,10 +78,16 @@ class Trajectory:
     n_steps, n_rejected : (B,) int arrays
         Accepted and rejected steps per run.
     plant, controller, solver : the objects simulated
+        With per-run plants or controllers, ``plant`` / ``controller`` are run 0's (their
+        class is every run's); read each run's own from :attr:`plants` / :attr:`controllers`
+        or :meth:`plant_of` / :meth:`controller_of`.
     sample_period : float or None
         The digital controller's period [s], or None for continuous feedback.
     monitor : Monitor or None
         The along-trajectory checks of ``V`` and of the passivity inequality, when asked for.
+    plants, controllers : (B,) tuple or None
+        Each run's own plant / controller when ``simulate`` was given one per run; None when
+        every run shares ``plant`` / ``controller``.
     """
 
     t: NDArray[np.float64]
@@ -97,6 +103,16 @@ class Trajectory:
     solver: Any
     sample_period: float | None = None
     monitor: Monitor | None = None
+    plants: tuple[Any, ...] | None = None
+    controllers: tuple[Any, ...] | None = None
+
+    def plant_of(self, run: int) -> Any:
+        """The plant of run ``run`` (the shared one unless the runs have their own)."""
+        return self.plant if self.plants is None else self.plants[run]
+
+    def controller_of(self, run: int) -> Any:
+        """The controller of run ``run`` (the shared one unless the runs have their own)."""
+        return self.controller if self.controllers is None else self.controllers[run]
 
     @property
     def n_runs(self) -> int:
