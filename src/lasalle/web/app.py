@@ -1,0 +1,487 @@
+"""The FastAPI application of ``lasalle serve``: the JSON API and the tuning page.
+
+::
+
+    GET  /                   the page (static HTML/JS/CSS, Plotly served from the plotly package)
+    GET  /api/systems        systems, their controls and defaults, the server's limits
+    POST /api/simulate       one batch of runs: series, metrics, status, animation geometry
+    POST /api/verify         the certificate's verdict (cached per system and parameters)
+    POST /api/sweep          metrics on a coarse grid over two parameters (the gain map)
+    GET  /api/health         liveness, and whether the kernels are warm
+    GET  /openapi.json       the schema of all of the above
+
+The simulations are Numba kernels that release the GIL: each request runs in a thread of a pool
+the app owns, one thread per slot.  A request that finds every slot taken is answered 429 at
+once (with ``Retry-After``); one that runs past the wall-time limit is answered 413 (the
+computation finishes in its thread and frees its slot; a certificate computed that way is
+cached, so asking again gets it).  The kernels are loaded in the background at start-up and
+requests wait for that before their clock starts, so that compilation does not count against
+the wall-time limit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import importlib.resources
+import logging
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from .. import __version__
+from .. import metrics as MX
+from ..errors import LasalleError
+from ..sim import Status, simulate
+from . import models as M
+from . import systems as S
+from .systems import InputError, Limits, LimitError
+
+log = logging.getLogger("lasalle.web")
+
+T = TypeVar("T")
+
+STATIC = Path(__file__).parent / "static"
+
+#: ``lasalle.simulate`` argument names -> request fields, for its errors.
+_SIMULATE_FIELDS = {"t_final": "t_final", "dt": "dt", "sample_period": "sample_period", "t_eval": "t_step",
+                    "x0": "params"}
+
+_ERRORS: dict[int | str, dict[str, Any]] = {
+    413: {"model": M.ErrorResponse, "description": "over a limit (runs, points, steps, wall time, body size)"},
+    422: {"model": M.ErrorResponse, "description": "invalid input; 'field' names the request field"},
+    429: {"model": M.ErrorResponse, "description": "every computation slot is busy; retry after Retry-After s"},
+}
+
+
+class Busy(Exception):
+    """Every slot of a pool is taken: HTTP 429."""
+
+
+class LRUCache:
+    """A thread-safe mapping that keeps the ``size`` most recently used entries.
+
+    Parameters
+    ----------
+    size : int
+        Entries kept, >= 1.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._data: OrderedDict[Hashable, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Hashable) -> Any | None:
+        """The value of ``key`` (now the most recent), or None."""
+        with self._lock:
+            if key not in self._data:
+                return None
+            self._data.move_to_end(key)
+            return self._data[key]
+
+    def put(self, key: Hashable, value: Any) -> None:
+        """Store ``value``; drop the least recently used entry beyond ``size``."""
+        with self._lock:
+            self._data[key] = value
+            self._data.move_to_end(key)
+            while len(self._data) > self.size:
+                self._data.popitem(last=False)
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._data)
+
+
+class Pool:
+    """``slots`` worker threads; a call finding them all busy raises :class:`Busy` at once.
+
+    Parameters
+    ----------
+    slots : int
+        Computations at once.
+    name : str
+        Thread-name prefix.
+    """
+
+    def __init__(self, slots: int, name: str) -> None:
+        self.slots = slots
+        self._sem = threading.BoundedSemaphore(slots)
+        self._executor = concurrent.futures.ThreadPoolExecutor(max_workers=slots, thread_name_prefix=name)
+
+    async def run(self, fn: Callable[[], T], timeout: float, what: str) -> T:
+        """``fn()`` in a worker thread; its result, or its exception.
+
+        Raises
+        ------
+        Busy
+            If every slot is taken.
+        LimitError
+            If ``fn`` runs past ``timeout`` seconds (it goes on in its thread, keeping its slot).
+        """
+        if not self._sem.acquire(blocking=False):
+            raise Busy(f"all {self.slots} {what} slots are busy; retry in a moment")
+
+        def job() -> T:
+            try:
+                return fn()
+            finally:
+                self._sem.release()
+
+        try:
+            fut = self._executor.submit(job)
+        except BaseException:
+            self._sem.release()
+            raise
+        try:
+            return await asyncio.wait_for(asyncio.wrap_future(fut), timeout)
+        except TimeoutError:
+            raise LimitError(f"the {what} took longer than the server's limit of {timeout:g} s; ask for less "
+                             "(a shorter t_final, looser tolerances, fewer runs or cells)") from None
+
+    def shutdown(self) -> None:
+        """Stop accepting work; running jobs finish in their threads."""
+        self._executor.shutdown(wait=False, cancel_futures=True)
+
+
+class ServerState:
+    """What one app holds: its limits, pools, certificate cache and warm-up state."""
+
+    def __init__(self, limits: Limits, warm: bool) -> None:
+        self.limits = limits
+        self.sim_pool = Pool(limits.concurrent_simulations, "lasalle-sim")
+        self.verify_pool = Pool(limits.concurrent_verifications, "lasalle-verify")
+        self.certificates = LRUCache(limits.verify_cache_size)
+        self.warm = warm
+        self.ready = threading.Event()
+        self.warm_s: float | None = None
+        if not warm:
+            self.ready.set()
+
+    def warm_up(self) -> None:
+        """Load (or compile) every system's kernel with a short run; then mark the server ready."""
+        t0 = time.perf_counter()
+        try:
+            for name in S.SYSTEMS:
+                req = _model_for(name, "simulate")(system=name, t_final=0.01)
+                s = S.setup(req, self.limits)
+                simulate(s.plant, s.controller, s.x0, s.t_final, solver=s.solver)
+        except Exception:
+            log.exception("warm-up failed; the first requests compile the kernels themselves")
+        finally:
+            self.warm_s = time.perf_counter() - t0
+            self.ready.set()
+
+    async def wait_ready(self) -> None:
+        """Return once the warm-up has finished (at once when it has, or when there is none)."""
+        while not self.ready.is_set():
+            await asyncio.sleep(0.02)
+
+    def close(self) -> None:
+        self.sim_pool.shutdown()
+        self.verify_pool.shutdown()
+
+
+def _model_for(system: str, kind: str) -> type:
+    table = {
+        "simulate": {"two-link": M.TwoLinkSimulate, "scalar-arm": M.ScalarArmSimulate,
+                     "rigid-body": M.RigidBodySimulate},
+    }
+    return table[kind][system]
+
+
+# ---------------------------------------------------------------------------------------------
+# The computations (run in the pools' threads)
+# ---------------------------------------------------------------------------------------------
+def _simulate(s: S.Setup) -> Any:
+    try:
+        return simulate(s.plant, s.controller, s.x0, s.t_final, solver=s.solver, t_eval=s.t_eval,
+                        sample_period=s.sample_period)
+    except LasalleError as e:
+        first = str(e).split(" ", 1)[0]
+        raise InputError(str(e), _SIMULATE_FIELDS.get(first)) from None
+
+
+def _metrics(traj: Any) -> dict[str, Any]:
+    return {
+        "settling_time": S.nulls(MX.settling_time(traj)),
+        "overshoot": S.nulls(MX.overshoot(traj)),
+        "peak_input": S.nulls(MX.peak_input(traj)),
+        "chattering_index": S.nulls(MX.chattering_index(traj)),
+        "final_error": S.nulls(MX.final_error(traj)),
+        "input_energy": S.nulls(MX.input_energy(traj)),
+    }
+
+
+def simulate_response(s: S.Setup) -> dict[str, Any]:
+    """Simulate ``s`` and shape the result as :class:`~lasalle.web.models.SimulateResponse`."""
+    traj = _simulate(s)
+    names = traj.columns[2:]
+    data = np.concatenate([traj.x, traj.u, traj.V[..., None]], axis=-1)  # (B, T, k)
+    geometry = S.SYSTEMS[s.system].geometry
+    return {
+        "system": s.system,
+        "solver": traj.solver.describe(),
+        "sample_period": s.sample_period,
+        "t": traj.t.tolist(),
+        "columns": list(names),
+        "series": {name: S.nulls(data[..., i]) for i, name in enumerate(names)},
+        "metrics": _metrics(traj),
+        "status": [Status(int(v)).name.lower() for v in traj.status],
+        "status_text": [traj.describe_status(b) for b in range(traj.n_runs)],
+        "t_end": traj.t_end.tolist(),
+        "geometry": None if geometry is None else geometry(traj.plant, traj.x),
+    }
+
+
+def verify_response(system: str, plant: Any, controller: Any) -> dict[str, Any]:
+    """Certify ``(plant, controller)``; the response without its ``cached`` flag."""
+    from ..verify import verify
+
+    cert = verify(plant, controller)
+    cx = cert.counterexample
+    return {
+        "system": system,
+        "verdict": cert.verdict.value,
+        "V": str(cert.V),
+        "V_dot": str(cert.V_dot),
+        "counterexample": None if cx is None else {"x": list(cx.x), "V_dot": cx.V_dot, "V": cx.V},
+        "certificate": cert.to_json(),
+    }
+
+
+def sweep_response(req: Any, limits: Limits) -> dict[str, Any]:
+    """Metrics of every cell of the grid ``req.y.values x req.x.values``."""
+    nx, ny = len(req.x.values), len(req.y.values)
+    if nx * ny > limits.max_sweep_cells:
+        raise LimitError(f"the gain map has {ny} x {nx} = {nx * ny} cells; the server allows at most "
+                         f"{limits.max_sweep_cells}", "x.values")
+    base = S.setup(req, limits, max_runs=1, max_points=limits.max_points)
+    if base.x0.shape[0] != 1:
+        raise InputError("a gain map simulates one run a cell: give each initial-condition field of params "
+                         f"one vector; got {base.x0.shape[0]} runs", "params")
+    plants, controllers, x0 = [], [], []
+    for yv in req.y.values:
+        for xv in req.x.values:
+            p = S.sweep_value(req.params, req.x, xv, "x")
+            p = S.sweep_value(p, req.y, yv, "y")
+            try:
+                plant, controller = S.build_system(req.system, p)
+                cell_x0 = S.cli.initial_states(S.SYSTEMS[req.system].initial(p))
+            except S.cli.CliError as e:
+                raise S.translate(e) from None
+            except InputError as e:
+                raise InputError(f"at x = {xv:g}, y = {yv:g}: {e}", e.field) from None
+            plants.append(plant)
+            controllers.append(controller)
+            x0.append(cell_x0[0])
+    cells = S.Setup(system=req.system, plant=plants, controller=controllers, x0=np.array(x0),
+                    t_final=base.t_final, solver=base.solver, t_eval=base.t_eval,
+                    sample_period=base.sample_period, points=base.points)
+    if base.points * nx * ny > limits.max_sweep_points:
+        raise LimitError(f"the gain map asks for {nx * ny} cells x {base.points} output points; the server "
+                         f"allows at most {limits.max_sweep_points} samples (use a larger t_step)", "t_step")
+    traj = _simulate(cells)
+    metrics = {k: np.reshape(np.array(v, dtype=np.float64), (ny, nx)) for k, v in _metrics_raw(traj).items()}
+    status = np.array([Status(int(v)).name.lower() for v in traj.status], dtype=object).reshape(ny, nx)
+    return {
+        "system": req.system,
+        "x": {"name": req.x.name, "index": req.x.index, "values": list(req.x.values)},
+        "y": {"name": req.y.name, "index": req.y.index, "values": list(req.y.values)},
+        "metrics": {k: S.nulls(v) for k, v in metrics.items()},
+        "status": status.tolist(),
+    }
+
+
+def _metrics_raw(traj: Any) -> dict[str, np.ndarray]:
+    return {
+        "settling_time": MX.settling_time(traj),
+        "overshoot": MX.overshoot(traj),
+        "peak_input": MX.peak_input(traj),
+        "chattering_index": MX.chattering_index(traj),
+        "final_error": MX.final_error(traj),
+        "input_energy": MX.input_energy(traj),
+    }
+
+
+def certificate_key(system: str, plant: Any, controller: Any) -> tuple[Any, ...]:
+    """The cache key of a certificate: the system and the exact parameter vectors."""
+    return (system, type(plant).__name__, type(controller).__name__,
+            np.asarray(plant.params(), dtype=np.float64).tobytes(),
+            np.asarray(controller.params(), dtype=np.float64).tobytes())
+
+
+# ---------------------------------------------------------------------------------------------
+# The app
+# ---------------------------------------------------------------------------------------------
+def _field(loc: tuple[Any, ...]) -> str:
+    """A validation error's location as a dotted request field (``params.q0[1]``)."""
+    parts: list[str] = []
+    for p in loc[1:] if loc and loc[0] == "body" else loc:
+        if isinstance(p, int):
+            if not parts:
+                continue
+            parts[-1] += f"[{p}]"
+        elif isinstance(p, str) and p.isidentifier():
+            parts.append(p)
+        elif isinstance(p, str) and p in S.SYSTEMS and not parts:
+            continue  # the discriminator's tag
+        else:
+            break
+    return ".".join(parts)
+
+
+def _error(status: int, message: str, field: str | None = None, detail: list[dict[str, Any]] | None = None,
+           headers: dict[str, str] | None = None) -> JSONResponse:
+    body = M.ErrorResponse(error=message, field=field or None, detail=detail).model_dump(mode="json")
+    return JSONResponse(body, status_code=status, headers=headers)
+
+
+def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
+    """The ``lasalle serve`` application.
+
+    Parameters
+    ----------
+    limits : Limits, optional
+        Runs, points, steps, cells, wall time and concurrency per request (default
+        :class:`~lasalle.web.systems.Limits()`).
+    warm : bool
+        Load the kernels in the background at start-up (requests wait for it); False starts
+        cold, so that the first request of each system compiles (tests that need no warm-up).
+
+    Returns
+    -------
+    fastapi.FastAPI
+        With the routes of the module docstring; its state (pools, certificate cache) lives in
+        ``app.state.lasalle`` and is released when the app's lifespan ends.
+    """
+    limits = Limits() if limits is None else limits
+    state = ServerState(limits, warm)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):  # noqa: ANN202
+        if state.warm and not state.ready.is_set():
+            threading.Thread(target=state.warm_up, name="lasalle-warm-up", daemon=True).start()
+        try:
+            yield
+        finally:
+            state.close()
+
+    app = FastAPI(
+        title="lasalle",
+        version=__version__,
+        summary="Simulate, verify and tune the course report's nonlinear controllers.",
+        lifespan=lifespan,
+    )
+    app.state.lasalle = state
+
+    @app.middleware("http")
+    async def body_limit(request: Request, call_next: Any) -> Any:
+        length = request.headers.get("content-length")
+        if length is not None and length.isdigit() and int(length) > limits.max_body_bytes:
+            return _error(413, f"the request body has {length} bytes; the server takes at most "
+                               f"{limits.max_body_bytes}")
+        return await call_next(request)
+
+    @app.exception_handler(RequestValidationError)
+    async def on_validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+        detail = []
+        for e in exc.errors():
+            kind = str(e.get("type", ""))
+            field = "system" if kind.startswith("union_tag") else _field(tuple(e.get("loc", ())))
+            detail.append({"field": field, "message": str(e.get("msg", "")), "type": str(e.get("type", ""))})
+        first = detail[0] if detail else {"field": "", "message": "invalid request"}
+        where = first["field"] or "body"
+        return _error(422, f"{where}: {first['message']}", first["field"], detail)
+
+    @app.exception_handler(LimitError)
+    async def on_limit(request: Request, exc: LimitError) -> JSONResponse:
+        return _error(413, str(exc), exc.field)
+
+    @app.exception_handler(InputError)
+    async def on_input(request: Request, exc: InputError) -> JSONResponse:
+        return _error(422, str(exc), exc.field)
+
+    @app.exception_handler(Busy)
+    async def on_busy(request: Request, exc: Busy) -> JSONResponse:
+        return _error(429, str(exc), None, headers={"Retry-After": "1"})
+
+    # -- the page ---------------------------------------------------------------------------
+    @app.get("/", include_in_schema=False)
+    async def page() -> FileResponse:
+        return FileResponse(STATIC / "index.html", media_type="text/html")
+
+    plotly_js = Path(str(importlib.resources.files("plotly") / "package_data" / "plotly.min.js"))
+
+    @app.get("/vendor/plotly.min.js", include_in_schema=False)
+    async def plotly() -> FileResponse:
+        return FileResponse(plotly_js, media_type="text/javascript", headers={"Cache-Control": "max-age=86400"})
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+    # -- the API ----------------------------------------------------------------------------
+    @app.get("/api/health", tags=["server"])
+    async def health() -> dict[str, Any]:
+        """Liveness: ``{"status": "ok", "ready": bool, "warm_s": seconds or null}``."""
+        return {"status": "ok", "ready": state.ready.is_set(), "warm_s": state.warm_s}
+
+    @app.get("/api/systems", response_model=M.SystemsResponse, tags=["systems"])
+    async def systems() -> M.SystemsResponse:
+        """The systems, their parameters (defaults, units, slider ranges) and the server's limits."""
+        from ..sim import Dopri5
+
+        return M.SystemsResponse(
+            systems=S.system_info(),
+            limits=M.LimitsOut(
+                max_runs=limits.max_runs, max_points=limits.max_points, max_steps=limits.max_steps,
+                max_sweep_cells=limits.max_sweep_cells, wall_time_s=limits.wall_time_s,
+                verify_wall_time_s=limits.verify_wall_time_s,
+                concurrent_simulations=limits.concurrent_simulations,
+                concurrent_verifications=limits.concurrent_verifications,
+            ),
+            solver_defaults={"rtol": Dopri5().rtol, "atol": Dopri5().atol},
+        )
+
+    @app.post("/api/simulate", response_model=M.SimulateResponse, responses=_ERRORS, tags=["simulate"])
+    async def api_simulate(req: M.SimulateRequest) -> Any:
+        """Simulate one system; every field left out takes the CLI's default."""
+        await state.wait_ready()
+        s = S.setup(req, limits)
+        return await state.sim_pool.run(lambda: simulate_response(s), limits.wall_time_s, "simulation")
+
+    @app.post("/api/verify", response_model=M.VerifyResponse, responses=_ERRORS, tags=["verify"])
+    async def api_verify(req: M.VerifyRequest) -> Any:
+        """Certify the design: proven, refuted (with a counterexample) or unknown."""
+        plant, controller = S.build_system(req.system, req.params)
+        key = certificate_key(req.system, plant, controller)
+        hit = state.certificates.get(key)
+        if hit is not None:
+            return {**hit, "cached": True}
+
+        def job() -> dict[str, Any]:
+            out = verify_response(req.system, plant, controller)
+            state.certificates.put(key, out)
+            return out
+
+        out = await state.verify_pool.run(job, limits.verify_wall_time_s, "verification")
+        return {**out, "cached": False}
+
+    @app.post("/api/sweep", response_model=M.SweepResponse, responses=_ERRORS, tags=["sweep"])
+    async def api_sweep(req: M.SweepRequest) -> Any:
+        """Metrics on a grid over two parameters, one run a cell (the page's gain map)."""
+        await state.wait_ready()
+        for axis, where in ((req.x, "x"), (req.y, "y")):
+            S.sweep_value(req.params, axis, axis.values[0], where)  # a bad axis is a 422 before any work
+        return await state.sim_pool.run(lambda: sweep_response(req, limits), limits.wall_time_s, "gain map")
+
+    return app
