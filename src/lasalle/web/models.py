@@ -275,8 +275,10 @@ class ParamSpec(BaseModel):
 class SystemInfo(BaseModel):
     name: str
     title: str
-    columns: list[str]
-    t_final: float
+    columns: list[str] = Field(description="the CSV columns after run, t: states, inputs, V")
+    states: list[str]
+    inputs: list[str]
+    t_final: float = Field(description="default end time [s]")
     params: list[ParamSpec]
 
 

@@ -253,7 +253,8 @@ def system_info() -> list[M.SystemInfo]:
     for name, d in SYSTEMS.items():
         plant, _ = d.build(_system_model(name)())
         columns = [*plant.state_names, *plant.input_names, "V"]
-        out.append(M.SystemInfo(name=name, title=d.title, columns=columns, t_final=C.T_FINAL[name],
+        out.append(M.SystemInfo(name=name, title=d.title, columns=columns, states=list(plant.state_names),
+                                inputs=list(plant.input_names), t_final=C.T_FINAL[name],
                                 params=list(d.specs)))
     return out
 
