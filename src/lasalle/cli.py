@@ -1033,7 +1033,8 @@ def report(
 # every shared option and system builder above is defined (they import them from this module).
 # ---------------------------------------------------------------------------------------------
 # <sweep registration>
-# <serve registration>
+from .cli_serve import register as _register_serve  # noqa: E402
+_register_serve(app)
 
 
 def main() -> None:
