@@ -161,16 +161,6 @@ def test_summary_table_reports_error_settling_peak_and_status(tmp_path):
     assert float(cells[2]) < 1e-2
 
 
-def test_report_command_writes_csv_and_png(tmp_path):
-    res = run("report", "--out", tmp_path / "rep")
-    assert res.exit_code == 0, res.stderr
-    names = {p.name for p in (tmp_path / "rep").iterdir()}
-    assert {"two_link.csv", "two_link.png", "scalar_arm_report.csv", "scalar_arm_lyapunov.csv",
-            "scalar_arm.png", "rigid_body.csv", "rigid_body.png", "summary.csv"} <= names
-    header, _ = read_csv(tmp_path / "rep" / "rigid_body.csv")
-    assert header == RIGID_BODY_COLUMNS
-
-
 # ---------------------------------------------------------------------------------------------
 # Divergence: exit status 3, finite rows only
 # ---------------------------------------------------------------------------------------------

@@ -994,38 +994,48 @@ def _print_certificate(cert: Any) -> None:
 
 @app.command("report")
 def report(
-    out: Annotated[Path, _opt("--out", "Folder for the CSV files, figures and summary.csv.", _OUT)] = Path("report"),
+    out: Annotated[Path, _opt("--out", "Folder for index.html, report.pdf, findings.json, figures/, data/.", _OUT)] = Path("report"),
+    force: Annotated[bool, _opt("--force", "Rebuild even when the manifest says the report is up to date.", _OUT)] = False,
+    quick: Annotated[
+        bool, _opt("--quick", "Reduced setting (shorter horizons, coarse sweeps, no PDF): same code paths, "
+                   "for previews and tests; not the report's numbers.", _INT)
+    ] = False,
 ) -> None:
-    """Run the report's default simulations (Dopri5, rtol 1e-9, atol 1e-12); write CSV + PNG into --out."""
-    from .report import write_default_report
+    """Reproduce every figure of the course report and audit its claims (index.html, findings.json)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .report.build import ReportSettings, build_report, n_steps
 
     if out.exists() and not out.is_dir():
         raise CliError(f"--out takes a folder; got the file {str(out)!r}")
+    settings = ReportSettings.reduced() if quick else ReportSettings()
     stderr = Console(stderr=True)
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
-        with stderr.status("simulating the default cases ..."):
-            rep = write_default_report(out)
+        with Progress(*columns, console=stderr, transient=True) as bar:
+            task = bar.add_task("lasalle report", total=n_steps(settings))
+            rep = build_report(
+                out, settings, force=force,
+                on_step=lambda desc, adv: bar.update(task, description=escape(desc), advance=adv),
+            )
     except OSError as e:
         raise CliError(f"cannot write into --out {str(out)!r}: {e}") from None
-    table = Table(title=escape(f"lasalle report: {C.REPORT_SOLVER.describe()}"), title_justify="left")
-    for col in ("case", "final error", "2 % settling [s]", "peak input", "status"):
-        table.add_column(escape(col))
-    failed = False
-    for name, tr in rep.trajectories.items():
-        m = error_measure(tr)
-        for s in summarize(tr):
-            failed |= s.status is not Status.OK
-            table.add_row(
-                name, f"{m.symbol} = {s.final_error:.3g}" + ("" if m.unit == "-" else f" {m.unit}"),
-                "not settled" if s.settling_time is None else f"{s.settling_time:.3g}",
-                f"{s.peak_u:.4g} {m.input_unit}", s.description,
-            )
     console = _console()
+    if rep.up_to_date:
+        console.print(escape(f"{out}/ is up to date (inputs hash {rep.inputs_hash[:16]}); --force rebuilds it"))
+        return
+    claims = rep.findings["claims"]
+    verdicts = {True: "holds", False: "does not hold", None: "ambiguous"}
+    table = Table(title=escape(f"lasalle report: {len(claims)} claims of the course report"), title_justify="left")
+    for col in ("section", "the report says", "verdict"):
+        table.add_column(col)
+    for c in claims:
+        text = c["report"] if len(c["report"]) <= 70 else c["report"][:67] + "..."
+        table.add_row(c["section"], escape(text), verdicts[c["holds"]])
     console.print(table)
-    for f in rep.files:
-        console.print(f"wrote {f}")
-    if failed:
-        raise typer.Exit(EXIT_RUN_FAILED)
+    console.print(escape(f"wrote {len(rep.files)} files into {out}/ in {rep.seconds:.1f} s: "
+                         f"{out / 'index.html'}, {out / 'findings.json'}"
+                         + (f", {out / 'report.pdf'}" if settings.pdf else "")))
 
 
 # ---------------------------------------------------------------------------------------------
