@@ -11,7 +11,6 @@ Oracles used here:
 
 from __future__ import annotations
 
-import csv
 import math
 
 import numpy as np
@@ -20,7 +19,7 @@ import pytest
 import lasalle as L
 from lasalle.errors import ParameterError
 from lasalle.report import cases as C
-from lasalle.report import settling_time, summarize, tracking_error, write_default_report
+from lasalle.report import settling_time, summarize, tracking_error
 
 
 def test_default_cases_are_the_report_values():
@@ -61,30 +60,3 @@ def test_tracking_error_per_system():
     np.testing.assert_allclose(tracking_error(tr)[0, 0], math.hypot(0.6, 2.0))
     tr = L.simulate(L.RigidBody(), L.PassivityAttitude(), [[0.3, 0, 0.4, 0, 0, 0]], 0.1, solver=L.RK4(dt=0.1))
     np.testing.assert_allclose(tracking_error(tr)[0, 0], 0.5)
-
-
-def test_write_default_report(tmp_path):
-    rep = write_default_report(tmp_path / "report")
-    names = sorted(p.name for p in rep.files)
-    assert names == sorted([
-        "two_link.csv", "two_link.png", "scalar_arm_report.csv", "scalar_arm_lyapunov.csv", "scalar_arm.png",
-        "rigid_body.csv", "rigid_body.png", "summary.csv",
-    ])
-    assert all(p.exists() and p.stat().st_size > 0 for p in rep.files)
-    for tr in rep.trajectories.values():
-        assert tr.solver == L.Dopri5(rtol=1e-9, atol=1e-12)
-        assert np.all(tr.ok)
-    arm = rep.trajectories["two_link"]
-    g2 = 1.5 * 9.81 * 0.4 * math.cos(0.4)
-    np.testing.assert_allclose(arm.u[0, -1], [4.0 * 9.81 * 0.4 * math.cos(0.4) + g2, g2], atol=0.01)
-    lyap = rep.trajectories["scalar_arm_lyapunov"]
-    assert lyap.controller.law is L.BacksteppingLaw.LYAPUNOV
-    assert abs(lyap.x[0, -1, 0] - 0.3) < 1e-8
-    body = rep.trajectories["rigid_body"]
-    np.testing.assert_allclose(body.x[0, 0], [-0.02, 0, 0.045, 0.004, -0.007, 0.017])
-    assert np.linalg.norm(body.x[0, -1, :3]) < 1e-4
-    with open(tmp_path / "report" / "summary.csv", newline="") as fh:
-        rows = {r["case"]: r for r in csv.DictReader(fh)}
-    assert set(rows) == {"two_link", "scalar_arm_report", "scalar_arm_lyapunov", "rigid_body"}
-    assert rows["scalar_arm_lyapunov"]["status"] == "ok"
-    assert float(rows["scalar_arm_lyapunov"]["settling_time_s"]) < 20.0

@@ -1,8 +1,8 @@
 """The reproduction of the course report: default cases, figures, per-run summaries."""
 
-from .default import DefaultReport as DefaultReport
-from .default import default_simulations as default_simulations
-from .default import write_default_report as write_default_report
+from .build import ReportResult as ReportResult
+from .build import ReportSettings as ReportSettings
+from .build import build_report as build_report
 from .summary import RunSummary as RunSummary
 from .summary import error_measure as error_measure
 from .summary import settling_time as settling_time

@@ -30,7 +30,6 @@ report's own words and the wording around computed numbers.  Keys: ``docs/findin
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
 from collections.abc import Mapping, Sequence
@@ -446,6 +445,12 @@ def _overshoot(s: Settings, tr) -> float:
     return 0.0 if os_ <= s.overshoot_floor else os_
 
 
+def _peak_rise(tr) -> float:
+    """``max_t |rho(t)| / |rho(0)| - 1``: how far the initial rate carries |rho| above its start [-]."""
+    e = metrics.error_signal(tr)[0]
+    return float(max(0.0, np.max(e[np.isfinite(e)]) / e[0] - 1.0))
+
+
 def linearised_jacobian(kind: AttitudeSet, law: AttitudeLaw, k1: float, k2: float, eps: float = 1e-7) -> NDArray[np.float64]:
     """Central-difference Jacobian ``(6, 6)`` of the closed loop at the origin [1/s].
 
@@ -631,7 +636,7 @@ def _sweep_figures(s: Settings, k1s, k2s, T, OS, best, fit, crit) -> tuple[Evide
         m.set_title(label.split(" [")[0].capitalize() + " over (k1, k2)")
         fig3.colorbar(img, ax=m, label=label)
         if c == 0:
-            m.plot(k2b, yy, "w*", markersize=9, label="best k2")
+            m.plot(k2b, yy, "*", color="w", markeredgecolor="k", markersize=11, label="best k2")
             m.legend(fontsize="small", loc="lower right")
     K1, K2 = np.meshgrid(np.asarray(k1s, dtype=np.float64), k2s, indexing="ij")
     ev3 = Evidence(
@@ -674,10 +679,12 @@ def _gain_figures(s: Settings, cases: Sequence[Mapping[str, Any]], runs) -> tupl
         ax[0, 0].set_ylabel(f"|{sym}| [-]")
         ax[1, 0].set_ylabel(f"{sym} component 3 [-]")
         ax[2, 0].set_ylabel("|u| [N m]")
-        ax[2, 0].set_xlabel("time t [s]")
+        ax[2, 0].set_xlabel("time t [s]" + (" (linear to 10 s, then logarithmic)" if kind is AttitudeSet.MRP else ""))
         ax[0, 0].set_title(f"Gain study under {_SET_LABEL[kind]} kinematics "
                            f"({'the report system' if kind is AttitudeSet.REPORT else 'derived law'})")
         for a in ax[:, 0]:
+            if kind is AttitudeSet.MRP:
+                a.set_xscale("symlog", linthresh=10.0)
             a.grid(True, alpha=0.3)
             a.axhline(0.0, color="0.5", linewidth=0.8, linestyle="--")
         ax[0, 0].legend(fontsize="small", loc="best")
@@ -857,7 +864,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
             f"{_fmt_s(st['gibbs'])}, MRP {_fmt_s(st['mrp'])}; the report's closed form -2 k1 rho applied unchanged: "
             f"{_fmt_s(stc['report'])}, {_fmt_s(stc['gibbs'])}, {_fmt_s(stc['mrp'])}. Symbolic verdicts: "
             + "; ".join(f"{k}: " + ", ".join(f"{law} {v['verdict']}" for law, v in d.items()) for k, d in verdicts.items())
-            + (f" (refuted: the closed form is the derived law only for the report's own equation)" if refuted else "")
+            + (" (refuted: the closed form is the derived law only for the report's own equation)" if refuted else "")
             + f". Dopri5 rtol {s.rtol:g}, horizon {s.settling_horizon:g} s."
         ),
         holds=all(v is not None for v in st.values()) and all(
@@ -920,7 +927,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         section=SECTION,
         report="the system's behaviour is desirable for k2/k1 ~ 10 (III.C)",
         measured=(
-            (f"Best k2 (least 2 % settling) per k1: " + ", ".join(
+            ("Best k2 (least 2 % settling) per k1: " + ", ".join(
                 f"k1 = {b['k1']:g}: k2 = {b['k2']:.3g} (k2/k1 = {b['k2_over_k1']:.3g}, {b['settling_time']:.3g} s)"
                 for b in ok)
              + (f"; fit k2* = {fit['prefactor']:.3g} k1^{fit['exponent']:.3f}"
@@ -953,6 +960,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
             row[kind.value] = {
                 "settling_time": _num(_settle(s, tr)),
                 "overshoot": _overshoot(s, tr),
+                "peak_rise": _peak_rise(tr),
                 "rho3_settling_time": (None if above.size and above[-1] == tr.t.size - 1
                                        else float(tr.t[above[-1] + 1]) if above.size else 0.0),
                 "final_norm_rho": float(metrics.final_error(tr)[0]),
@@ -990,7 +998,8 @@ def _gain_claims(s: Settings, cases: Sequence[Mapping[str, Any]], ev: tuple[str,
         dsm, dom = eff(name, "mrp")
         return (f"{name} (k1 = {by[name]['k1']:g}, k2 = {by[name]['k2']:g}): settling time {_fmt_s(b['report']['settling_time'])} "
                 f"-> {_fmt_s(r['settling_time'])} ({_WORD[ds]}), overshoot {_pct(b['report']['overshoot'])} -> "
-                f"{_pct(r['overshoot'])} ({_WORD[do]}), report kinematics; under MRP kinematics (derived law) "
+                f"{_pct(r['overshoot'])} ({_WORD[do]}; peak rise of |rho| above |rho(0)| {_pct(b['report']['peak_rise'])} -> "
+                f"{_pct(r['peak_rise'])}), report kinematics; under MRP kinematics (derived law) "
                 f"{_fmt_s(b['mrp']['settling_time'])} -> {_fmt_s(m['settling_time'])} ({_WORD[dsm]}), overshoot "
                 f"{_pct(b['mrp']['overshoot'])} -> {_pct(m['overshoot'])} ({_WORD[dom]}). Dopri5 rtol {s.rtol:g}.")
 

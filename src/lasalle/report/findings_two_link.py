@@ -32,7 +32,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -849,11 +849,9 @@ def _no_chatter_reason(s: Settings, grid, swept: list[SweptRun]) -> str:
     )
 
 
-def _round_to_report(value: float, written: float) -> bool:
-    """Whether ``value`` rounds to the report's ``written`` number at its last written digit."""
-    digits = len(f"{written:g}".rstrip("0").replace(".", "").lstrip("-")) if written % 10 else 1
-    unit = 10.0 ** (math.floor(math.log10(abs(written))) - digits + 1)
-    return abs(value - written) <= 0.5 * unit
+def _round_to_report(value: float, written: float, resolution: float = 1.0) -> bool:
+    """Whether ``value`` rounds to the report's ``written`` number at ``resolution`` (its last digit)."""
+    return abs(value - written) <= 0.5 * resolution
 
 
 def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_many_semi) -> tuple[Claim, ...]:
@@ -996,6 +994,7 @@ def _fig_sweep(s, grid, runs, v, h_exp, h_semi) -> Evidence:
     cmap = ListedColormap(["#9ecae1", "#fdd0a2", "#e6550d", "#636363"])
     bx.pcolormesh(edges, np.arange(len(rows) + 1), np.array(rows), cmap=cmap, vmin=-0.5, vmax=3.5)
     bx.set_yticks(np.arange(len(rows)) + 0.5, labels, fontsize=7)
+    bx.set_ylabel("run (gain, reading)")
     bx.legend(handles=[Patch(color=cmap(int(c)), label=b.value) for b, c in BEHAVIOUR_CODE.items()],
               fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.25))
     for a in (ax, bx):
