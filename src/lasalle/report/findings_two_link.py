@@ -135,7 +135,7 @@ def report_loop(
     x = _check_states("x0", x0, plant.n_states)
     if n_positions >= plant.n_states:
         raise ParameterError(f"n_positions must be < the plant's {plant.n_states} states; got {n_positions}")
-    n_steps = int(math.floor(t_final / solver.dt * (1 + 1e-12)))
+    n_steps = math.floor(t_final / solver.dt * (1 + 1e-12))
     t = np.arange(n_steps + 1) * solver.dt
     X, U, status, t_end = _semi_implicit(plant, controller, x, np.full(x.shape[0], solver.dt),
                                           np.full(x.shape[0], n_steps), n_positions, bound)
@@ -572,8 +572,8 @@ class SweptRun:
 def _runs(s: Settings, k1: float, scheme: Scheme, dts: Sequence[float]) -> list[SweptRun]:
     """Classify the Euler runs of gain ``k1`` at each step of ``dts`` under ``scheme``."""
     plant, ctrl = s.plant(), s.controller(k1)
-    kw = dict(tail_fraction=s.tail_fraction, index_threshold=s.index_threshold,
-              persistence_threshold=s.persistence_threshold)
+    kw = {"tail_fraction": s.tail_fraction, "index_threshold": s.index_threshold,
+          "persistence_threshold": s.persistence_threshold}
     if scheme is Scheme.EXPLICIT:
         trs = [simulate(plant, ctrl, s.x0(), s.t_final, solver=Euler(dt=float(dt))) for dt in dts]
     else:
@@ -774,10 +774,10 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
 
     # --- runs at the report's step ------------------------------------------------------------
     progress("two-link: runs at the report's step")
-    n_h = int(math.floor(s.t_final / h * (1 + 1e-12)))
+    n_h = math.floor(s.t_final / h * (1 + 1e-12))
     grid_h = np.arange(n_h + 1) * h
-    kw = dict(tail_fraction=s.tail_fraction, index_threshold=s.index_threshold,
-              persistence_threshold=s.persistence_threshold)
+    kw = {"tail_fraction": s.tail_fraction, "index_threshold": s.index_threshold,
+          "persistence_threshold": s.persistence_threshold}
     semi = {k: report_loop(plant, s.controller(k), s.x0(), s.t_final, h, n_positions=2) for k in ks}
     expl = {k: simulate(plant, s.controller(k), s.x0(), s.t_final, solver=Euler(dt=h), t_eval=grid_h) for k in ks}
     acc_h = {k: simulate(plant, s.controller(k), s.x0(), s.t_final, solver=s.accurate(), t_eval=grid_h) for k in ks}
