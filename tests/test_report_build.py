@@ -7,8 +7,8 @@ tests/test_report_cli.py).
 
 Oracles:
 
-* a forward-Euler loop written out in this file (x_{k+1} = x_k + h f(x_k) with f from the
-  plant's NumPy formulas M, C, g) for the "as in the report" mode;
+* the report's loop written out in this file (dq += ddq h, then q += dq h with the new dq,
+  ddq from the plant's NumPy formulas M, C, g) for the "as in the report" mode;
 * the closed-form steady torque g(q_r) of the accurate mode (u -> g(q_r) as q -> q_r);
 * SHA-256 of the files on disk for the manifest.
 """
@@ -172,14 +172,15 @@ def test_out_must_be_a_folder(stand_ins, tmp_path):
 
 
 def _euler_two_link(plant, ctl, x0, h, n):
-    """The report's loop: dq += ddq h; q += dq h (dq before the update: plain forward Euler)."""
+    """The report's loop as printed: dq_next = dq + ddq h, then q_next = q + dq_next h."""
     x = np.array(x0, dtype=float)
     out = [x.copy()]
     for _ in range(n):
         q, dq = x[:2], x[2:]
         u = plant.gravity(q) - ctl.Kp @ (q - np.asarray(ctl.q_ref)) - ctl.k1 * np.tanh(dq)
         ddq = np.linalg.solve(plant.mass_matrix(q), u - plant.coriolis(q, dq) @ dq - plant.D @ dq - plant.gravity(q))
-        x = np.concatenate([q + h * dq, dq + h * ddq])
+        dq_next = dq + h * ddq
+        x = np.concatenate([q + h * dq_next, dq_next])
         out.append(x.copy())
     return np.array(out)
 

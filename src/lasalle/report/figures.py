@@ -4,9 +4,10 @@ Every figure the report describes is a :class:`FigureSpec`: a few labelled cases
 controller, initial states), the signals it plots, and the report's own words about it.
 :func:`run_figure` simulates each case in two (or three) modes,
 
-* ``report`` - the report's equations under forward Euler at the step inferred from the
-  report (``two_link.report_euler_dt`` of the findings), the way the report's
-  ``q_next = q_prev + dq dt`` loop integrates;
+* ``report`` - the report's equations under the report's own loop, ``dq_next = dq + ddq dt``
+  then ``q_next = q + dq_next dt`` (semi-implicit Euler: the positions advance with the new
+  rates, :func:`~lasalle.report.findings_two_link.report_loop`), at the step inferred from the
+  report's statements (``two_link.report_euler_dt`` of the findings);
 * ``accurate`` - the same equations under adaptive Dopri5 at a tight tolerance;
 * ``correct`` - only where the mathematics disagrees with the report's equations (the
   scalar arm's torque-rate law, the rigid body's parameter set): the corrected equations,
@@ -35,8 +36,9 @@ from ..controllers import AttitudeLaw, BacksteppingLaw, BacksteppingScalarArm, P
 from ..errors import ParameterError
 from ..kinematics import MRP
 from ..plants import RigidBody, ScalarArm, TwoLinkArm
-from ..sim import Dopri5, Euler, Status, Trajectory, simulate
+from ..sim import Dopri5, Status, Trajectory, simulate
 from . import cases as C
+from .findings_two_link import report_loop
 
 _STYLES = ("-", "--", ":", "-.")
 
@@ -290,8 +292,8 @@ def run_figure(spec: FigureSpec, *, report_dt: float, accurate: Dopri5, t_step: 
     runs: dict[Mode, dict[str, Trajectory]] = {Mode.REPORT: {}, Mode.ACCURATE: {}}
     for case in spec.cases:
         x0 = np.array(case.x0, dtype=np.float64)
-        runs[Mode.REPORT][case.label] = simulate(case.plant, case.controller, x0, spec.t_final,
-                                                 solver=Euler(dt=report_dt))
+        runs[Mode.REPORT][case.label] = report_loop(case.plant, case.controller, x0, spec.t_final, report_dt,
+                                                    n_positions=n_positions(case.plant))
         runs[Mode.ACCURATE][case.label] = simulate(case.plant, case.controller, x0, spec.t_final,
                                                    solver=accurate, t_eval=grid)
         if case.correct is not None:
@@ -301,10 +303,21 @@ def run_figure(spec: FigureSpec, *, report_dt: float, accurate: Dopri5, t_step: 
     return FigureRuns(spec=spec, runs=runs, report_dt=report_dt, accurate=accurate)
 
 
+def n_positions(plant: Any) -> int:
+    """How many leading states the report's loop advances with the new rates: q, q or rho."""
+    if isinstance(plant, TwoLinkArm):
+        return 2
+    if isinstance(plant, ScalarArm):
+        return 1
+    if isinstance(plant, RigidBody):
+        return 3
+    raise ParameterError(f"plant must be TwoLinkArm, ScalarArm or RigidBody; got {type(plant).__name__}")
+
+
 def mode_label(fr: FigureRuns, mode: Mode) -> str:
     """Column heading of ``mode``: what it integrates and how."""
     if mode is Mode.REPORT:
-        return f"as in the report: forward Euler, dt = {fr.report_dt:.4g} s"
+        return f"as in the report: its Euler loop (semi-implicit), dt = {fr.report_dt:.4g} s"
     if mode is Mode.ACCURATE:
         return f"accurate: Dopri5, rtol = {fr.accurate.rtol:g}, atol = {fr.accurate.atol:g}"
     return f"correct equations: Dopri5, rtol = {fr.accurate.rtol:g}"
