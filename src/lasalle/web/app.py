@@ -264,9 +264,9 @@ def sweep_response(req: Any, limits: Limits) -> dict[str, Any]:
     """Metrics of every cell of the grid ``req.y.values x req.x.values``."""
     nx, ny = len(req.x.values), len(req.y.values)
     if nx * ny > limits.max_sweep_cells:
-        raise LimitError(f"the gain map has {ny} x {nx} = {nx * ny} cells; the server allows at most "
-                         f"{limits.max_sweep_cells}", "x.values")
-    base = S.setup(req, limits, max_runs=1, max_points=limits.max_points)
+        raise LimitError(f"y.values x x.values give a gain map of {ny} x {nx} = {nx * ny} cells; the server "
+                         f"allows at most {limits.max_sweep_cells}", "x.values")
+    base = S.setup(req, limits)
     if base.x0.shape[0] != 1:
         raise InputError("a gain map simulates one run a cell: give each initial-condition field of params "
                          f"one vector; got {base.x0.shape[0]} runs", "params")

@@ -269,6 +269,7 @@ class ParamSpec(BaseModel):
     max: float | None = None
     step: float | None = None
     choices: list[str] | None = None
+    components: list[str] | None = Field(None, description="labels of a vector's numbers")
     requires: dict[str, str] | None = Field(None, description="applies only where these fields take these values")
 
 

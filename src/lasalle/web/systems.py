@@ -201,7 +201,8 @@ SYSTEMS: Mapping[str, SystemDef] = MappingProxyType({
         "Two-link arm, passivity control u = g(q) - Kp (q - q_ref) - k1 tanh(dq)",
         _two_link, _two_link_x0, _two_link_geometry,
         (
-            _spec("kp", "Kp (diagonal)", "N m/rad", "controller", tuple(np.diag(_ARM.Kp)), 0.5, 60, 0.5),
+            _spec("kp", "Kp diag", "N m/rad", "controller", tuple(np.diag(_ARM.Kp)), 0.5, 60, 0.5,
+                  components=["Kp11", "Kp22"]),
             _spec("k1", "k1", "N m", "controller", _ARM.k1, 0.05, 20, 0.05),
             _spec("q_ref", "q_ref", "rad", "controller", tuple(_ARM.q_ref), -3.14, 3.14, 0.01),
             _spec("q0", "q(0)", "rad", "initial", C.TWO_LINK_Q0, -3.14, 3.14, 0.01),
@@ -241,7 +242,8 @@ SYSTEMS: Mapping[str, SystemDef] = MappingProxyType({
             _spec("shadow", "MRP shadow set", "", "plant", True, requires={"kinematics": "mrp"}),
             _spec("rho0", "rho(0)", "-", "initial", C.RIGID_BODY_RHO0, -1, 1, 0.005),
             _spec("omega0", "omega(0)", "rad/s", "initial", C.RIGID_BODY_OMEGA0, -1, 1, 0.001),
-            _spec("j", "J (row by row)", "kg m^2", "plant", tuple(_RB.J.ravel()), -5, 40, 0.05),
+            _spec("j", "J (row by row)", "kg m^2", "plant", tuple(_RB.J.ravel()), -5, 40, 0.05,
+                  components=[f"J{i}{k}" for i in (1, 2, 3) for k in (1, 2, 3)]),
         ),
     ),
 })
@@ -369,8 +371,8 @@ def setup(req: Any, limits: Limits, *, max_runs: int | None = None, max_points: 
     max_runs = limits.max_runs if max_runs is None else max_runs
     max_points = limits.max_points if max_points is None else max_points
     if x0.shape[0] > max_runs:
-        raise LimitError(f"this request asks for {x0.shape[0]} runs; the server allows at most {max_runs}",
-                         "params")
+        raise LimitError(f"the initial-condition fields of params ask for {x0.shape[0]} runs; the server "
+                         f"allows at most {max_runs} a request", "params")
     if not isinstance(solver, Dopri5):
         steps = t_final / solver.dt
         if steps > limits.max_steps:
@@ -386,9 +388,10 @@ def setup(req: Any, limits: Limits, *, max_runs: int | None = None, max_points: 
     points = _count_points(req, t_final, solver)
     if points * x0.shape[0] > max_points:
         field = "t_step" if req.t_step is not None else ("dt" if not isinstance(solver, Dopri5) else "params")
+        fix = "fewer runs in params" if field == "params" else f"a larger {field}"
         raise LimitError(
             f"this request asks for {x0.shape[0]} run(s) x {points} output points = {points * x0.shape[0]} "
-            f"samples; the server allows at most {max_points} (use a larger t_step or fewer runs)", field)
+            f"samples; the server allows at most {max_points} (use {fix})", field)
     try:
         t_eval = cli._t_eval(common, t_final)
     except cli.CliError as e:

@@ -113,7 +113,7 @@ function buildControls() {
     } else if (spec.kind === "vector") {
       const big = spec.size > 3;
       value.forEach((v, i) => {
-        const label = spec.size === 1 ? spec.label : `${spec.label} ${i + 1}`;
+        const label = spec.components ? spec.components[i] : spec.size === 1 ? spec.label : `${spec.label} ${i + 1}`;
         box.appendChild(numberRow(`${spec.name}-${i}`, label, spec.unit, v, big ? null : spec, (x) => {
           const vec = app.values[spec.name].slice();
           vec[i] = x;
@@ -477,7 +477,11 @@ function mapChoices() {
 
 function buildMapControls() {
   const ch = mapChoices();
-  for (const [axis, pick] of [["x", 1], ["y", 0]]) {
+  // x: the first scalar controller gain, y: the next controller gain (k1 and Kp11 for the arm)
+  const gains = ch.map((c, i) => [c, i]).filter(([c]) => c.spec.group === "controller");
+  const xi = (gains.find(([c]) => c.index === null) || gains[0] || [null, 0])[1];
+  const yi = (gains.find(([, i]) => i !== xi) || [null, xi === 0 ? 1 : 0])[1];
+  for (const [axis, pick] of [["x", xi], ["y", yi]]) {
     const sel = $("map-" + axis);
     sel.innerHTML = "";
     ch.forEach((c) => sel.add(new Option(c.key, c.key)));
