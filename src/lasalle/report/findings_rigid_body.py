@@ -976,12 +976,17 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     keyed = _gain_claims(s, cases, (ev_g1.name, ev_g2.name))
     claims += [c for _, c in keyed]
     values["gain_claims"] = {k: c.holds for k, c in keyed}
+    values["gain_claims_peak_rise"] = {
+        k: c.holds for k, c in _gain_claims(s, cases, (ev_g1.name, ev_g2.name), overshoot_key="peak_rise")
+    }
     return FindingResult(section=SECTION, values=values, claims=tuple(claims), evidence=tuple(evidence))
 
 
-def _gain_claims(s: Settings, cases: Sequence[Mapping[str, Any]], ev: tuple[str, ...]) -> list[tuple[str, Claim]]:
+def _gain_claims(s: Settings, cases: Sequence[Mapping[str, Any]], ev: tuple[str, ...],
+                 overshoot_key: str = "overshoot") -> list[tuple[str, Claim]]:
     """The report's statements on its gain cases, judged on its own system (report kinematics),
-    each with its key in ``gain_claims``."""
+    each with its key in ``gain_claims``.  ``overshoot_key`` picks what "overshoot" is read as:
+    ``"overshoot"`` (past zero, :func:`lasalle.metrics.overshoot`) or ``"peak_rise"``."""
     by = {c["case"]: c for c in cases}
     b = cases[0]
     out: list[tuple[str, Claim]] = []
@@ -990,7 +995,7 @@ def _gain_claims(s: Settings, cases: Sequence[Mapping[str, Any]], ev: tuple[str,
     def eff(name: str, kind: str = "report") -> tuple[int, int]:
         c = by[name][kind]
         return (_direction(c["settling_time"], b[kind]["settling_time"], 1e-6 * s.gain_horizon),
-                _direction(c["overshoot"], b[kind]["overshoot"], fl))
+                _direction(c[overshoot_key], b[kind][overshoot_key], fl))
 
     def text(name: str) -> str:
         r, m = by[name]["report"], by[name]["mrp"]
