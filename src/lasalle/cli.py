@@ -1042,7 +1042,8 @@ def report(
 # lasalle sweep (cli_sweep.py) and lasalle serve (cli_serve.py) register themselves here, after
 # every shared option and system builder above is defined (they import them from this module).
 # ---------------------------------------------------------------------------------------------
-# <sweep registration>
+from .cli_sweep import register as _register_sweep  # noqa: E402  (needs the names above)
+GROUP_COMMANDS = _register_sweep(app, GROUP_COMMANDS)
 from .cli_serve import register as _register_serve  # noqa: E402
 _register_serve(app)
 

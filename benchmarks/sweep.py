@@ -1,0 +1,140 @@
+"""Cost of the sweep machinery, and its memory against the sweep's size.
+
+Run with ``make bench`` (after ``benchmarks/run.py``) or ``python benchmarks/sweep.py``
+(``--runs 10000 --memory-runs 100000`` for a quick look).  Two parts:
+
+1. **Throughput.**  A two-link sweep of ``--runs`` runs (10 s each, Dopri5 rtol 1e-6, atol
+   1e-9, metrics settling_time, overshoot, peak_u, chattering on simulate's default 1001-point
+   output grid): a 10 x 10 (k1, Kp) grid times ``runs / 100`` random initial states, through
+   ``lasalle.sweep`` into a Zarr store, beside the same runs through plain
+   ``lasalle.simulate`` in the same process, in batches of the same chunk size (one batch of
+   all runs would need ``runs * 1001 * 7 * 8`` bytes of trajectories: 5.6 GB for 100 000), once
+   without and once with the same metric functions.  Prints runs/s of each and the overhead
+   ratios.  Target (issue 5): the sweep within 10 % of the plain batched simulator.
+2. **Memory.**  Peak resident memory (``resource.getrusage`` max RSS, each in a fresh process)
+   of a ``--memory-runs`` sweep (default 1 000 000; 1 s runs, so that it finishes in minutes)
+   for each ``--chunk-runs`` value, beside a sweep a tenth as large: peak memory follows the
+   chunk size, not the number of runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import lasalle as L
+from lasalle import metrics as M
+from lasalle.sweep import Axis, ICRandom, sweep
+
+T_FINAL = 10.0
+SOLVER = L.Dopri5(rtol=1e-6, atol=1e-9)
+METRICS = ("settling_time", "overshoot", "peak_u", "chattering")
+METRIC_FUNCTIONS = (M.settling_time, M.overshoot, M.peak_input, M.chattering_index)
+GRID = (Axis.linear("k1", 0.5, 4.0, 10), Axis.log("Kp", 2.0, 50.0, 10))
+
+
+def _ics(runs: int, seed: int = 0) -> ICRandom:
+    n = max(1, runs // 100)
+    return ICRandom(n, seed, {"q1": (-np.pi, np.pi), "q2": (-np.pi, np.pi)})
+
+
+def _runs_of_sweep(runs: int) -> tuple[list, np.ndarray]:
+    """The sweep's runs in its own order: per-run controllers and initial states."""
+    plant, base = L.TwoLinkArm(), L.PassivityArm()
+    pts = _ics(runs).points(plant)
+    ctrls = []
+    for k1 in GRID[0].values:
+        for kp in GRID[1].values:
+            ctrls.append(L.PassivityArm(Kp=kp, k1=k1, q_ref=base.q_ref))
+    per_run = [c for c in ctrls for _ in range(pts.shape[0])]
+    x0 = np.tile(pts, (len(ctrls), 1))
+    return per_run, x0
+
+
+def throughput(runs: int, chunk_runs: int) -> None:
+    plant = L.TwoLinkArm()
+    # warm-up: compile (or load) the kernel outside the timings
+    L.simulate(plant, L.PassivityArm(), np.zeros((2, 4)) + 0.1, 1.0, solver=SOLVER)
+    ctrls, x0 = _runs_of_sweep(runs)
+    B = x0.shape[0]
+
+    t = time.perf_counter()
+    for lo in range(0, B, chunk_runs):
+        L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER)
+    t_plain = time.perf_counter() - t
+
+    t = time.perf_counter()
+    for lo in range(0, B, chunk_runs):
+        tr = L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER)
+        for f in METRIC_FUNCTIONS:
+            f(tr)
+    t_metrics = time.perf_counter() - t
+
+    out = Path(tempfile.mkdtemp(prefix="lasalle-bench-sweep-"))
+    try:
+        t = time.perf_counter()
+        res = sweep(plant, L.PassivityArm(), GRID, _ics(runs), METRICS, out=out / "s", t_final=T_FINAL,
+                    solver=SOLVER, chunk_runs=chunk_runs)
+        t_sweep = time.perf_counter() - t
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    assert res.n_runs == B
+    print(f"throughput: {B} two-link runs, 10 s each, rtol 1e-6, 1001 output points, chunks of {chunk_runs}")
+    print(f"  plain simulate (batches of {chunk_runs}):          {B / t_plain:9.0f} runs/s  ({t_plain:.1f} s)")
+    print(f"  plain simulate + the 4 metric functions:   {B / t_metrics:9.0f} runs/s  ({t_metrics:.1f} s)")
+    print(f"  lasalle.sweep (metrics, Zarr store):       {B / t_sweep:9.0f} runs/s  ({t_sweep:.1f} s)")
+    print(f"  sweep / plain simulate:                    {t_sweep / t_plain:9.3f}  (target < 1.10)")
+    print(f"  sweep / (simulate + metrics):              {t_sweep / t_metrics:9.3f}  (the store and bookkeeping)")
+
+
+def _memory_child(runs: int, chunk_runs: int) -> None:
+    out = Path(tempfile.mkdtemp(prefix="lasalle-bench-mem-"))
+    try:
+        t = time.perf_counter()
+        sweep(L.TwoLinkArm(), L.PassivityArm(), GRID, _ics(runs), METRICS, out=out / "s", t_final=1.0,
+              solver=SOLVER, chunk_runs=chunk_runs)
+        dt = time.perf_counter() - t
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    print(json.dumps({"runs": runs, "chunk_runs": chunk_runs, "max_rss": rss, "seconds": dt}))
+
+
+def memory(runs: int, chunk_sizes: list[int]) -> None:
+    print(f"memory: peak RSS of a two-link sweep (1 s runs, 1001 output points), fresh process each")
+    for c in chunk_sizes:
+        for n in (max(runs // 10, 100), runs):
+            p = subprocess.run([sys.executable, __file__, "--memory-child", str(n), str(c)], capture_output=True,
+                               text=True, check=True, env={**os.environ})
+            r = json.loads(p.stdout.strip().splitlines()[-1])
+            print(f"  chunk {c:6d}  runs {n:8d}: peak RSS {r['max_rss'] / 2**20:7.0f} MiB  ({r['seconds']:.0f} s)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=100_000, help="runs of the throughput sweep (a multiple of 100)")
+    ap.add_argument("--chunk-runs", type=int, default=1000, help="runs per chunk of the throughput sweep")
+    ap.add_argument("--memory-runs", type=int, default=1_000_000, help="runs of the memory sweep (0: skip)")
+    ap.add_argument("--memory-chunks", type=int, nargs="+", default=[500, 2000], help="chunk sizes of the memory sweep")
+    ap.add_argument("--memory-child", type=int, nargs=2, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.memory_child:
+        _memory_child(*a.memory_child)
+        return
+    throughput(a.runs, a.chunk_runs)
+    if a.memory_runs:
+        memory(a.memory_runs, a.memory_chunks)
+
+
+if __name__ == "__main__":
+    main()
