@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 with warnings.catch_warnings():  # Starlette >= 1.10 asks for httpx2, which is not a dependency
-    warnings.simplefilter("ignore", DeprecationWarning)
+    warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 import lasalle as L
 from lasalle import metrics as MX
@@ -133,6 +133,18 @@ def test_a_diverged_run_has_null_rows_and_a_status(client):
     assert body["status"] == ["diverged"] and body["status_text"][0].startswith("diverged at t = ")
     assert body["series"]["q1"][0][-1] is None and body["metrics"]["settling_time"] == [None]
     assert_matches(body, traj)
+
+
+def test_a_run_without_a_finite_sample_has_null_metrics(client):
+    # m1 = 1e308 overflows the gravity torque (m1 + m2) g l1 cos q1, so u(0) = inf: no finite first
+    # row, which lasalle.metrics refuses; the other cell keeps its metrics
+    body = client.post("/api/sweep", json={"system": "two-link", "t_final": 1, "x": {"name": "m1", "values": [2.5, 1e308]},
+                                            "y": {"name": "k1", "values": [1]}}).json()
+    assert all(v[0][1] is None for v in body["metrics"].values()), body["metrics"]
+    traj = L.simulate(L.TwoLinkArm(), L.PassivityArm(), [[1.0, 2.0, 0.0, 0.0]], 1.0)
+    for m in METRICS:
+        got, want = body["metrics"][m][0][0], float(getattr(MX, m)(traj)[0])
+        assert (got is None and want == np.inf) or got == pytest.approx(want, rel=1e-12), m
 
 
 # ---------------------------------------------------------------------------------------------
@@ -353,14 +365,14 @@ def test_busy_server_answers_429_at_once():
     heavy = {"system": "two-link", "t_final": 300, "x": {"name": "k1", "values": list(np.linspace(0.5, 8, 8))},
              "y": {"name": "m1", "values": list(np.linspace(1, 4, 8))}}
     light = {"system": "two-link", "t_final": 1}
-    sem = app.state.lasalle.sim_pool._sem
+    pool = app.state.lasalle.sim_pool
 
     async def main():
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://test") as c:
             assert (await c.post("/api/simulate", json=light)).status_code == 200  # kernel loaded
             first = asyncio.create_task(c.post("/api/sweep", json=heavy))
-            while sem._value > 0:  # until the sweep holds the only slot
+            while pool.busy < 1:  # until the sweep holds the only slot
                 await asyncio.sleep(0.001)
             t0 = asyncio.get_running_loop().time()
             busy = await c.post("/api/simulate", json=light)

@@ -22,7 +22,6 @@ the wall-time limit.
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import contextlib
 import importlib.resources
 import logging
@@ -30,6 +29,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -104,7 +104,11 @@ class LRUCache:
 
 
 class Pool:
-    """``slots`` worker threads; a call finding them all busy raises :class:`Busy` at once.
+    """At most ``slots`` computations at once, each in its own daemon thread.
+
+    A call that finds every slot taken raises :class:`Busy` at once: the server answers 429
+    instead of queueing.  Daemon threads, so that a computation past its wall-time limit (it
+    cannot be interrupted: Numba and SymPy do not poll) never keeps the process from exiting.
 
     Parameters
     ----------
@@ -116,8 +120,13 @@ class Pool:
 
     def __init__(self, slots: int, name: str) -> None:
         self.slots = slots
+        self.name = name
         self._sem = threading.BoundedSemaphore(slots)
-        self._executor = concurrent.futures.ThreadPoolExecutor(max_workers=slots, thread_name_prefix=name)
+
+    @property
+    def busy(self) -> int:
+        """Slots taken now."""
+        return self.slots - self._sem._value  # type: ignore[attr-defined]
 
     async def run(self, fn: Callable[[], T], timeout: float, what: str) -> T:
         """``fn()`` in a worker thread; its result, or its exception.
@@ -127,31 +136,42 @@ class Pool:
         Busy
             If every slot is taken.
         LimitError
-            If ``fn`` runs past ``timeout`` seconds (it goes on in its thread, keeping its slot).
+            If ``fn`` runs past ``timeout`` seconds (it goes on in its thread, keeping its slot
+            until it ends).
         """
         if not self._sem.acquire(blocking=False):
             raise Busy(f"all {self.slots} {what} slots are busy; retry in a moment")
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[T] = loop.create_future()
 
-        def job() -> T:
+        def deliver(ok: bool, value: Any) -> None:
+            if fut.done():  # the request gave up at its wall-time limit
+                return
+            if ok:
+                fut.set_result(value)
+            else:
+                fut.set_exception(value)
+
+        def job() -> None:
             try:
-                return fn()
+                ok, value = True, fn()
+            except Exception as e:  # handed to the awaiting request, which re-raises it
+                ok, value = False, e
             finally:
                 self._sem.release()
+            if not loop.is_closed():
+                loop.call_soon_threadsafe(deliver, ok, value)
 
         try:
-            fut = self._executor.submit(job)
+            threading.Thread(target=job, name=self.name, daemon=True).start()
         except BaseException:
             self._sem.release()
             raise
         try:
-            return await asyncio.wait_for(asyncio.wrap_future(fut), timeout)
+            return await asyncio.wait_for(fut, timeout)
         except TimeoutError:
             raise LimitError(f"the {what} took longer than the server's limit of {timeout:g} s; ask for less "
                              "(a shorter t_final, looser tolerances, fewer runs or cells)") from None
-
-    def shutdown(self) -> None:
-        """Stop accepting work; running jobs finish in their threads."""
-        self._executor.shutdown(wait=False, cancel_futures=True)
 
 
 class ServerState:
@@ -188,8 +208,8 @@ class ServerState:
             await asyncio.sleep(0.02)
 
     def close(self) -> None:
-        self.sim_pool.shutdown()
-        self.verify_pool.shutdown()
+        """Forget the certificates (running computations end in their own threads)."""
+        self.certificates = LRUCache(self.limits.verify_cache_size)
 
 
 def _model_for(system: str, kind: str) -> type:
@@ -209,18 +229,45 @@ def _simulate(s: S.Setup) -> Any:
                         sample_period=s.sample_period)
     except LasalleError as e:
         first = str(e).split(" ", 1)[0]
-        raise InputError(str(e), _SIMULATE_FIELDS.get(first)) from None
+        where = "the initial-condition fields of params: " if first == "x0" else ""
+        raise InputError(where + str(e), _SIMULATE_FIELDS.get(first)) from None
+
+
+#: The metrics of every response, by name.
+METRICS: dict[str, Callable[[Any], np.ndarray]] = {
+    "settling_time": MX.settling_time,
+    "overshoot": MX.overshoot,
+    "peak_input": MX.peak_input,
+    "chattering_index": MX.chattering_index,
+    "final_error": MX.final_error,
+    "input_energy": MX.input_energy,
+}
+
+
+def _metrics_raw(traj: Any) -> dict[str, np.ndarray]:
+    """Each metric ``(B,)``; NaN for runs without one finite sample (lasalle.metrics refuses them)."""
+    first = np.all(np.isfinite(traj.x[:, 0]), axis=-1) & np.all(np.isfinite(traj.u[:, 0]), axis=-1)
+    out = {k: np.full(traj.n_runs, np.nan) for k in METRICS}
+    idx = np.flatnonzero(first)
+    if idx.size == 0:
+        return out
+    sub = traj if idx.size == traj.n_runs else _runs(traj, idx)
+    for k, f in METRICS.items():
+        out[k][idx] = f(sub)
+    return out
+
+
+def _runs(traj: Any, idx: np.ndarray) -> Any:
+    """The trajectory of runs ``idx`` only."""
+    pick = (lambda objs: None if objs is None else tuple(objs[i] for i in idx))
+    return replace(traj, x=traj.x[idx], u=traj.u[idx], V=traj.V[idx], status=traj.status[idx],
+                   t_end=traj.t_end[idx], n_steps=traj.n_steps[idx], n_rejected=traj.n_rejected[idx],
+                   plant=traj.plant_of(int(idx[0])), controller=traj.controller_of(int(idx[0])), monitor=None,
+                   plants=pick(traj.plants), controllers=pick(traj.controllers))
 
 
 def _metrics(traj: Any) -> dict[str, Any]:
-    return {
-        "settling_time": S.nulls(MX.settling_time(traj)),
-        "overshoot": S.nulls(MX.overshoot(traj)),
-        "peak_input": S.nulls(MX.peak_input(traj)),
-        "chattering_index": S.nulls(MX.chattering_index(traj)),
-        "final_error": S.nulls(MX.final_error(traj)),
-        "input_energy": S.nulls(MX.input_energy(traj)),
-    }
+    return {k: S.nulls(v) for k, v in _metrics_raw(traj).items()}
 
 
 def simulate_response(s: S.Setup) -> dict[str, Any]:
@@ -300,17 +347,6 @@ def sweep_response(req: Any, limits: Limits) -> dict[str, Any]:
         "y": {"name": req.y.name, "index": req.y.index, "values": list(req.y.values)},
         "metrics": {k: S.nulls(v) for k, v in metrics.items()},
         "status": status.tolist(),
-    }
-
-
-def _metrics_raw(traj: Any) -> dict[str, np.ndarray]:
-    return {
-        "settling_time": MX.settling_time(traj),
-        "overshoot": MX.overshoot(traj),
-        "peak_input": MX.peak_input(traj),
-        "chattering_index": MX.chattering_index(traj),
-        "final_error": MX.final_error(traj),
-        "input_energy": MX.input_energy(traj),
     }
 
 

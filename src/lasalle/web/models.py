@@ -191,14 +191,18 @@ SweepRequest = Annotated[Union[TwoLinkSweep, ScalarArmSweep, RigidBodySweep], Fi
 # Responses
 # ---------------------------------------------------------------------------------------------
 class Metrics(BaseModel):
-    """:mod:`lasalle.metrics` of each run, ``(B,)``; ``null`` for an infinite settling time."""
+    """:mod:`lasalle.metrics` of each run, ``(B,)``.
+
+    ``null`` for an infinite settling time (not settled, or the run stopped), and for every
+    metric of a run without a single finite sample (its initial state or input overflows).
+    """
 
     settling_time: list[MaybeFloat] = Field(description="2 % settling time [s]; null: not settled")
-    overshoot: list[float] = Field(description="largest relative excursion past the set point [-]")
-    peak_input: list[float] = Field(description="max_t |u(t)| (Euclidean) in the input's unit")
-    chattering_index: list[float] = Field(description="sign changes of du per sample [-]")
-    final_error: list[float] = Field(description="distance to the set point at the last valid sample")
-    input_energy: list[float] = Field(description="int |u|^2 dt")
+    overshoot: list[MaybeFloat] = Field(description="largest relative excursion past the set point [-]")
+    peak_input: list[MaybeFloat] = Field(description="max_t |u(t)| (Euclidean) in the input's unit")
+    chattering_index: list[MaybeFloat] = Field(description="sign changes of du per sample [-]")
+    final_error: list[MaybeFloat] = Field(description="distance to the set point at the last valid sample")
+    input_energy: list[MaybeFloat] = Field(description="int |u|^2 dt")
 
 
 class SimulateResponse(BaseModel):
