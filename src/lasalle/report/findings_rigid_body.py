@@ -195,7 +195,9 @@ class Settings:
             if len(v) != 3 or not all(math.isfinite(float(a)) for a in v):
                 raise ParameterError(f"Settings.{name} must be three finite numbers; got {v!r}")
         if not any(self.rho0):
-            raise ParameterError(f"Settings.rho0 must not be zero (the settling band is relative to it); got {self.rho0!r}")
+            raise ParameterError(
+                f"Settings.rho0 must not be zero (the settling band is relative to it); got {self.rho0!r}"
+            )
         if len(self.sweep_k1) < 2 or any(not (math.isfinite(k) and k > 0) for k in self.sweep_k1):
             raise ParameterError(f"Settings.sweep_k1 must hold at least two finite values > 0; got {self.sweep_k1!r}")
         if not self.gain_factors or self.gain_factors[0] != (1.0, 1.0):
@@ -451,7 +453,8 @@ def _peak_rise(tr) -> float:
     return float(max(0.0, np.max(e[np.isfinite(e)]) / e[0] - 1.0))
 
 
-def linearised_jacobian(kind: AttitudeSet, law: AttitudeLaw, k1: float, k2: float, eps: float = 1e-7) -> NDArray[np.float64]:
+def linearised_jacobian(kind: AttitudeSet, law: AttitudeLaw, k1: float, k2: float,
+                        eps: float = 1e-7) -> NDArray[np.float64]:
     """Central-difference Jacobian ``(6, 6)`` of the closed loop at the origin [1/s].
 
     Built from the plant's and the controller's NumPy formulas (``RigidBody.dynamics``,
@@ -460,7 +463,7 @@ def linearised_jacobian(kind: AttitudeSet, law: AttitudeLaw, k1: float, k2: floa
     plant = RigidBody(kinematics=_kinematics(kind))
     ctrl = PassivityAttitude(k1=k1, k2=k2, law=law)
     E = eps * np.eye(6)
-    f = lambda x: plant.dynamics(x, ctrl.u(plant, x))  # noqa: E731
+    f = lambda x: plant.dynamics(x, ctrl.u(plant, x))
     return ((f(E) - f(-E)) / (2.0 * eps)).T
 
 
@@ -484,9 +487,17 @@ def critical_k2(kind: AttitudeSet, k1: float, lo: float = 1e-3, hi: float = 1e4)
 # Figures
 # ---------------------------------------------------------------------------------------------
 _SET_LABEL = {AttitudeSet.REPORT: "report eq.", AttitudeSet.GIBBS: "Gibbs", AttitudeSet.MRP: "MRP"}
+_SET_WORDS = {AttitudeSet.GIBBS: "Gibbs (classical Rodrigues)", AttitudeSet.MRP: "modified Rodrigues"}
+_SYSTEM_WORDS = {
+    AttitudeSet.REPORT: "the report kinematics and its closed-form law (= the law derived for it)",
+    AttitudeSet.MRP: "MRP kinematics (what the report names) with the law derived for it",
+}
+_FRAME_WORDS = {"body": "R_dot = R [omega]x", "inertial": "R_dot = [omega]x R", "neither": "no rate frame fits"}
+_FOLLOWS_WORDS = {"ratio": "ratio rule", "sqrt": "square-root law", "other": "neither law", "undetermined": "no fitted law"}
 
 
-def _kinematics_figures(s: Settings, t, errs: Mapping[str, NDArray[np.float64]], grid, coarse, fits) -> tuple[Evidence, Evidence]:
+def _kinematics_figures(s: Settings, t, errs: Mapping[str, NDArray[np.float64]], grid, coarse,
+                        fits) -> tuple[Evidence, Evidence]:
     fig, ax = _new_figure(1, 1, 8.0, 4.6)
     a = ax[0, 0]
     for label, e in errs.items():
@@ -693,7 +704,7 @@ def _gain_figures(s: Settings, cases: Sequence[Mapping[str, Any]], runs) -> tupl
             title=f"The report's gain cases, {_SET_LABEL[kind]} kinematics",
             figure=fig, series=series,
             caption=(f"|rho| [-], rho_3 [-] and |u| [N m] from rho(0) = {s.rho0}, omega(0) = {s.omega0} rad/s, "
-                     f"{'the report kinematics and its closed-form law (= the law derived for it)' if kind is AttitudeSet.REPORT else 'MRP kinematics (what the report names) with the law derived for it'}; "
+                     f"{_SYSTEM_WORDS[kind]}; "
                      f"Dopri5, rtol = {s.rtol:g}, atol = {s.atol:g}; drawn to {t_end:.4g} s of a {t[-1]:g} s run."),
         ))
     return out[0], out[1]
@@ -773,7 +784,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         i_g = _CANDIDATES.index((AttitudeSet.GIBBS, RateFrame.BODY))
         i_m = _CANDIDATES.index((AttitudeSet.MRP, RateFrame.BODY))
         g_Rs, m_Rs = parameters_of(AttitudeSet.GIBBS, Rv[i_g]), parameters_of(AttitudeSet.MRP, Rv[i_m])
-    nrm = lambda a, b: np.linalg.norm(a - b, axis=-1)  # noqa: E731
+    nrm = lambda a, b: np.linalg.norm(a - b, axis=-1)
     errs = {
         "Gibbs eq. vs Gibbs of R": nrm(own[AttitudeSet.GIBBS], g_R1),
         "MRP eq. vs MRP of R": nrm(own[AttitudeSet.MRP], m_R1),
@@ -805,15 +816,14 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         section=SECTION,
         report="rho is the modified Rodrigues parameter; rho_dot = (I + [rho]x + rho rho^T) omega (III.A)",
         measured=(
-            (f"The report's equation tracks the {'Gibbs (classical Rodrigues)' if match is AttitudeSet.GIBBS else 'modified Rodrigues'} "
-             f"parameters of R(t) integrated with {body[match].scale:.6g} x omega (relative RMS residual "
+            (f"The report's equation tracks the {_SET_WORDS[match]} "
+             f"parameters of R(t) integrated with {body[match].scale:.10g} x omega (relative RMS residual "
              f"{body[match].residual:.2g}); " if match is not None else
              f"The report's equation tracks no set to {s.match_tolerance:g}: the best Gibbs fit (s = {g.scale:.6g}) "
              f"leaves {g.residual:.2g}; ")
-            + f"the best Gibbs fit is s = {g.scale:.10g} (residual {g.residual:.2g}), "
-            f"the best MRP fit (s = {m.scale:.4g}) leaves {m.residual:.2g}. H_report = {hr['gibbs'][0]:.6g} H_gibbs "
+            + f"the best MRP fit (s = {m.scale:.4g}) leaves {m.residual:.2g}. H_report = {hr['gibbs'][0]:.6g} H_gibbs "
             f"(largest deviation {hr['gibbs'][1]:.1g}); least-squares H_report ~ {hr['mrp'][0]:.3g} H_mrp leaves "
-            f"{hr['mrp'][1]:.2g}. Rate frame: {frame} (R_dot = R [omega]x). Test rate up to "
+            f"{hr['mrp'][1]:.2g}. Rate frame: {frame} ({_FRAME_WORDS[frame]}). Test rate up to "
             f"{values['kinematics_test_signal_max_angle_rad']:.3g} rad of rotation; DOP853 rtol {s.kinematics_rtol:g}."
         ),
         holds=match is AttitudeSet.MRP,
@@ -858,7 +868,8 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     stc = values["settling_time_closed_form"]
     claims.append(Claim(
         section=SECTION,
-        report="u = -k2 tanh(omega) - (dW/drho [I + [rho]x + rho rho^T])^T with W = k1 ln(1 + rho^T rho) stabilises the body (III.B)",
+        report=("u = -k2 tanh(omega) - (dW/drho [I + [rho]x + rho rho^T])^T with W = k1 ln(1 + rho^T rho) "
+                "stabilises the body (III.B)"),
         measured=(
             f"2 % settling with k1 = {s.k1:g}, k2 = {s.k2:g}, derived law: report eq. {_fmt_s(st['report'])}, Gibbs "
             f"{_fmt_s(st['gibbs'])}, MRP {_fmt_s(st['mrp'])}; the report's closed form -2 k1 rho applied unchanged: "
@@ -927,17 +938,17 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         section=SECTION,
         report="the system's behaviour is desirable for k2/k1 ~ 10 (III.C)",
         measured=(
-            ("Best k2 (least 2 % settling) per k1: " + ", ".join(
+            "Best k2 (least 2 % settling) per k1: " + ", ".join(
                 f"k1 = {b['k1']:g}: k2 = {b['k2']:.3g} (k2/k1 = {b['k2_over_k1']:.3g}, {b['settling_time']:.3g} s)"
                 for b in ok)
              + (f"; fit k2* = {fit['prefactor']:.3g} k1^{fit['exponent']:.3f}"
                 + (f" +- {fit['exponent_stderr']:.2g}" if fit["exponent_stderr"] is not None else "")
                 if fit["exponent"] is not None else "")
              + f"; critical damping of the linearisation k2 = {crit_fit['prefactor']:.3g} k1^{crit_fit['exponent']:.3f}. "
-             f"The best k2 follows the {'ratio rule' if follows == 'ratio' else 'square-root law' if follows == 'sqrt' else follows + ' law'}"
+             f"The best k2 follows the {_FOLLOWS_WORDS[follows]}"
              + (f"; at k1 = {s.k1:g} the best ratio is {base['k2_over_k1']:.3g}" if base and base["k2"] else "")
              + f". Report kinematics, Dopri5 rtol {s.rtol:g}, k2 grid {k2s.size} points in "
-             f"[{s.sweep_k2_min:g}, {s.sweep_k2_max:g}] N m.")
+             f"[{s.sweep_k2_min:g}, {s.sweep_k2_max:g}] N m."
         ),
         holds=follows == "ratio",
         evidence=(ev_a.name, ev_b.name, ev_c.name),
@@ -1049,7 +1060,8 @@ def _gain_claims(s: Settings, cases: Sequence[Mapping[str, Any]], ev: tuple[str,
         e1, e2 = eff("k1 x4"), eff("k2 x1/2")
         out.append(("k1_up_same_as_k2_down", Claim(
             section=SECTION,
-            report="increasing only k1 and decreasing only k2 have the exact same effect: increasing overshoot and reducing settling time (III.C)",
+            report=("increasing only k1 and decreasing only k2 have the exact same effect: increasing overshoot "
+                    "and reducing settling time (III.C)"),
             measured=(f"k1 x4: settling {_WORD[e1[0]]}, overshoot {_WORD[e1[1]]} "
                       f"({_fmt_s(by['k1 x4']['report']['settling_time'])}, {_pct(by['k1 x4']['report']['overshoot'])}); "
                       f"k2 x1/2: settling {_WORD[e2[0]]}, overshoot {_WORD[e2[1]]} "
@@ -1061,7 +1073,8 @@ def _gain_claims(s: Settings, cases: Sequence[Mapping[str, Any]], ev: tuple[str,
         e1, e2 = eff("k1 x1/4"), eff("k2 x2")
         out.append(("k1_down_same_as_k2_up", Claim(
             section=SECTION,
-            report="decreasing only k1 and increasing only k2 have the exact same effect: decreasing overshoot and increasing settling time (III.C)",
+            report=("decreasing only k1 and increasing only k2 have the exact same effect: decreasing overshoot "
+                    "and increasing settling time (III.C)"),
             measured=(f"k1 x1/4: settling {_WORD[e1[0]]}, overshoot {_WORD[e1[1]]}; k2 x2: settling {_WORD[e2[0]]}, "
                       f"overshoot {_WORD[e2[1]]} (baseline overshoot {_pct(b['report']['overshoot'])}). Report "
                       f"kinematics, Dopri5 rtol {s.rtol:g}."),
