@@ -358,6 +358,9 @@ class _ScaleFit:
     residual: float
 
 
+#: "rho_3 did not even converge even after 35 iterations" (the report, III.C, k1 x1/4).
+REPORT_RHO3_ITERATIONS = 35
+
 #: Gauss-Newton refinements of the fitted rate scale (an exact match converges in 2-3).
 GAUSS_NEWTON_STEPS = 8
 
@@ -1053,7 +1056,10 @@ def _gain_claims(s: Settings, cases: Sequence[Mapping[str, Any]], ev: tuple[str,
                       f"{_fmt_s(c['rho3_settling_time'])} with k1 x1/4, against "
                       f"{_fmt_s(b['report']['rho3_settling_time'])} at the baseline (report kinematics, Dopri5 rtol "
                       f"{s.rtol:g}). The report counts iterations of a loop whose step it does not state, so the "
-                      f"claim cannot be checked in seconds."),
+                      f"claim cannot be checked in seconds"
+                      + (f"; it holds for any step below {c['rho3_settling_time'] / REPORT_RHO3_ITERATIONS:.3g} s "
+                         f"({REPORT_RHO3_ITERATIONS} iterations before {_fmt_s(c['rho3_settling_time'])})."
+                         if c["rho3_settling_time"] is not None else "; rho_3 does not settle within the horizon.")),
             holds=None, evidence=ev[:1],
         )))
     if "k1 x4" in by and "k2 x1/2" in by:
