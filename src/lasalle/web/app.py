@@ -38,6 +38,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .. import __version__
 from .. import metrics as MX
@@ -58,6 +59,7 @@ _SIMULATE_FIELDS = {"t_final": "t_final", "dt": "dt", "sample_period": "sample_p
                     "x0": "params"}
 
 _ERRORS: dict[int | str, dict[str, Any]] = {
+    400: {"model": M.ErrorResponse, "description": "a body that cannot be read (not UTF-8, not a form of JSON)"},
     413: {"model": M.ErrorResponse, "description": "over a limit (runs, points, steps, wall time, body size)"},
     422: {"model": M.ErrorResponse, "description": "invalid input; 'field' names the request field"},
     429: {"model": M.ErrorResponse, "description": "every computation slot is busy; retry after Retry-After s"},
@@ -439,6 +441,10 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
         first = detail[0] if detail else {"field": "", "message": "invalid request"}
         where = first["field"] or "body"
         return _error(422, f"{where}: {first['message']}", first["field"], detail)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def on_http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        return _error(exc.status_code, str(exc.detail), None, headers=getattr(exc, "headers", None))
 
     @app.exception_handler(LimitError)
     async def on_limit(request: Request, exc: LimitError) -> JSONResponse:
