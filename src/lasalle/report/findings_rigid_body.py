@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from .. import metrics
 from ..controllers import AttitudeLaw, PassivityAttitude
-from ..errors import ParameterError
+from ..errors import LasalleError, ParameterError
 from ..kinematics import MRP, Gibbs, ReportRodrigues
 from ..kinematics.attitude import skew
 from ..plants import RigidBody
@@ -313,7 +313,9 @@ def integrate_rotation(s: Settings, scales: NDArray[np.float64], frames: Sequenc
     sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), y0, method="DOP853", t_eval=t_eval,
                     rtol=s.kinematics_rtol, atol=s.kinematics_rtol)
     if sol.status != 0:
-        raise ParameterError(f"the rotation-matrix integration failed: {sol.message}")
+        raise LasalleError(
+            f"the rotation-matrix integration failed: {sol.message}; lower signal_amplitude or raise kinematics_rtol"
+        )
     return sol.y.reshape(n, 3, 3, -1).transpose(0, 3, 1, 2)
 
 
@@ -336,7 +338,9 @@ def integrate_parameter_sets(s: Settings, t_eval: NDArray[np.float64]) -> dict[A
     sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), np.zeros(3 * len(sets)), method="DOP853", t_eval=t_eval,
                     rtol=s.kinematics_rtol, atol=s.kinematics_rtol)
     if sol.status != 0:
-        raise ParameterError(f"the parameter-set integration failed: {sol.message}")
+        raise LasalleError(
+            f"the parameter-set integration failed: {sol.message}; lower signal_amplitude or raise kinematics_rtol"
+        )
     y = sol.y.T.reshape(-1, len(sets), 3)
     return {k: y[:, i, :] for i, k in enumerate(sets)}
 
@@ -676,6 +680,9 @@ def _gain_figures(s: Settings, cases: Sequence[Mapping[str, Any]], runs) -> tupl
         t_end = min(t[-1], 1.5 * max(e for e in ends if e is not None)) if any(e is not None for e in ends) else t[-1]
         keep = np.flatnonzero(t <= t_end)
         idx = keep[_thin(keep.size, s.plot_points)]
+        if kind is AttitudeSet.MRP:  # a logarithmic time axis: half the samples log-spaced
+            tl = np.geomspace(max(t[1], 1e-4 * t_end), t_end, s.plot_points // 2)
+            idx = np.unique(np.concatenate([idx[:: 2], np.searchsorted(t, tl).clip(0, keep[-1])]))
         fig, ax = _new_figure(3, 1, 8.0, 8.5)
         series: dict[str, NDArray[np.float64]] = {"t_s": t[idx]}
         for i, (c, tr) in enumerate(zip(cases, trs)):
@@ -841,7 +848,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         for law in (AttitudeLaw.DERIVED, AttitudeLaw.REPORT_CLOSED_FORM):
             tr = _run(s, kind, law, s.k1, s.k2, s.settling_horizon, s.settling_points)
             if tr.status[0] != Status.OK:
-                raise ParameterError(f"the {kind.value}/{law.value} run ended early: {tr.describe_status(0)}")
+                raise LasalleError(f"the {kind.value}/{law.value} run ended early: {tr.describe_status(0)}")
             runs2[(kind, law)] = tr
             settle2[(kind, law)] = _num(_settle(s, tr))
     values["settling_time"] = {k.value: settle2[(k, AttitudeLaw.DERIVED)] for k in AttitudeSet}
