@@ -638,6 +638,82 @@ def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+def _select_step(s: Settings, grid: NDArray[np.float64], runs: dict[Scheme, dict[float, list[SweptRun]]],
+                 h_semi_chatter: float) -> dict[str, Any]:
+    """The report's step from the sweep: the ``report_euler_*`` keys (see docs/findings.md)."""
+    v: dict[str, Any] = {}
+    consistent = {sc: _consistent(s, runs[sc]) for sc in Scheme}
+    v["report_loop_reproduces_report"] = {sc.value: bool(consistent[sc].any()) for sc in Scheme}
+    span = {sc: _longest_run(consistent[sc]) for sc in Scheme}
+    if span[Scheme.SEMI_IMPLICIT] is not None:
+        scheme_used = Scheme.SEMI_IMPLICIT
+    elif span[Scheme.EXPLICIT] is not None:
+        scheme_used = Scheme.EXPLICIT
+    else:
+        scheme_used = None
+    if scheme_used is not None:
+        i0, i1 = span[scheme_used]
+        mid = 0.5 * (grid[i0] + grid[i1])
+        idx = np.flatnonzero(consistent[scheme_used])
+        h = float(grid[idx[np.argmin(np.abs(grid[idx] - mid))]])
+        v["report_euler_dt"] = h
+        v["report_euler_dt_interval"] = [float(grid[i0]), float(grid[i1])]
+        v["report_euler_scheme"] = scheme_used.value
+        v["report_euler_dt_reason"] = (
+            f"the {scheme_used.value} step closest to the middle of the longest run of swept steps at which "
+            f"k1 = {s.k1_nominal:g} settles, k1 = {s.k1_chatter:g} chatters and k1 = {s.k1_low:g} settles "
+            f"slower and with more overshoot than k1 = {s.k1_nominal:g}"
+        )
+    else:
+        # no step reproduces all three: the middle of the steps where k1 = nominal is clean and
+        # k1 = chatter chatters (semi-implicit reading), said so in a key
+        semi_runs = runs[Scheme.SEMI_IMPLICIT]
+        two = np.array([a.verdict.behaviour is Behaviour.SETTLES and b.verdict.behaviour is Behaviour.CHATTERS
+                        for a, b in zip(semi_runs[s.k1_nominal], semi_runs[s.k1_chatter])])
+        sp_ = _longest_run(two)
+        if sp_ is None:
+            h = float(h_semi_chatter * 1.1)
+            v["report_euler_dt_interval"] = None
+            v["report_euler_dt_reason"] = (
+                "no swept step reproduces the report's statements under either reading; 1.1 times the linear "
+                "critical semi-implicit step of the chattering gain"
+            )
+        else:
+            h = float(grid[(sp_[0] + sp_[1]) // 2])
+            v["report_euler_dt_interval"] = [float(grid[sp_[0]]), float(grid[sp_[1]])]
+            v["report_euler_dt_reason"] = (
+                f"no swept step reproduces all three statements; the middle of the steps at which k1 = "
+                f"{s.k1_nominal:g} settles and k1 = {s.k1_chatter:g} chatters (semi-implicit)"
+            )
+        v["report_euler_dt"] = h
+        v["report_euler_scheme"] = Scheme.SEMI_IMPLICIT.value
+    return v
+
+
+def infer_report_dt(settings: Settings | None = None, progress: Progress = no_progress) -> dict[str, Any]:
+    """Only the step inference of :func:`compute` (both sweeps, no bisection, no figures).
+
+    For the other sections, which need the report's step without the rest of finding 1.
+
+    Returns
+    -------
+    dict
+        ``report_euler_dt`` [s] (a positive float), ``report_euler_dt_interval``,
+        ``report_euler_scheme``, ``report_euler_dt_reason``, ``report_loop_reproduces_report``.
+    """
+    s = Settings() if settings is None else settings
+    if not isinstance(s, Settings):
+        raise ParameterError(f"settings must be a findings_two_link.Settings; got {type(s).__name__}")
+    grid = s.sweep_grid()
+    runs = {}
+    for scheme in Scheme:
+        progress(f"two-link: Euler step sweep ({scheme.value})")
+        runs[scheme] = {k: _runs(s, k, scheme, grid) for k in s.k1_values}
+    A = closed_loop_matrix(s.plant(), s.controller(s.k1_chatter))
+    h_c = semi_implicit_critical_step(A, h_max=4.0 * explicit_critical_step(np.linalg.eigvals(A)))
+    return _select_step(s, grid, runs, h_c)
+
+
 # ---------------------------------------------------------------------------------------------
 # compute
 # ---------------------------------------------------------------------------------------------
@@ -721,51 +797,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["explicit_euler_chattering_dt_linear"] = h_exp[s.k1_chatter]
 
     # --- the report's step ------------------------------------------------------------------
-    consistent = {sc: _consistent(s, runs[sc]) for sc in Scheme}
-    v["report_loop_reproduces_report"] = {sc.value: bool(consistent[sc].any()) for sc in Scheme}
-    span = {sc: _longest_run(consistent[sc]) for sc in Scheme}
-    if span[Scheme.SEMI_IMPLICIT] is not None:
-        scheme_used = Scheme.SEMI_IMPLICIT
-    elif span[Scheme.EXPLICIT] is not None:
-        scheme_used = Scheme.EXPLICIT
-    else:
-        scheme_used = None
-    if scheme_used is not None:
-        i0, i1 = span[scheme_used]
-        mid = 0.5 * (grid[i0] + grid[i1])
-        idx = np.flatnonzero(consistent[scheme_used])
-        h = float(grid[idx[np.argmin(np.abs(grid[idx] - mid))]])
-        v["report_euler_dt"] = h
-        v["report_euler_dt_interval"] = [float(grid[i0]), float(grid[i1])]
-        v["report_euler_scheme"] = scheme_used.value
-        v["report_euler_dt_reason"] = (
-            f"the {scheme_used.value} step closest to the middle of the longest run of swept steps at which "
-            f"k1 = {s.k1_nominal:g} settles, k1 = {s.k1_chatter:g} chatters and k1 = {s.k1_low:g} settles "
-            f"slower and with more overshoot than k1 = {s.k1_nominal:g}"
-        )
-    else:
-        # no step reproduces all three: the middle of the steps where k1 = nominal is clean and
-        # k1 = chatter chatters (semi-implicit reading), said so in a key
-        semi_runs = runs[Scheme.SEMI_IMPLICIT]
-        two = np.array([a.verdict.behaviour is Behaviour.SETTLES and b.verdict.behaviour is Behaviour.CHATTERS
-                        for a, b in zip(semi_runs[s.k1_nominal], semi_runs[s.k1_chatter])])
-        sp_ = _longest_run(two)
-        if sp_ is None:
-            h = float(h_semi[s.k1_chatter] * 1.1)
-            v["report_euler_dt_interval"] = None
-            v["report_euler_dt_reason"] = (
-                "no swept step reproduces the report's statements under either reading; 1.1 times the linear "
-                "critical semi-implicit step of the chattering gain"
-            )
-        else:
-            h = float(grid[(sp_[0] + sp_[1]) // 2])
-            v["report_euler_dt_interval"] = [float(grid[sp_[0]]), float(grid[sp_[1]])]
-            v["report_euler_dt_reason"] = (
-                f"no swept step reproduces all three statements; the middle of the steps at which k1 = "
-                f"{s.k1_nominal:g} settles and k1 = {s.k1_chatter:g} chatters (semi-implicit)"
-            )
-        v["report_euler_dt"] = h
-        v["report_euler_scheme"] = Scheme.SEMI_IMPLICIT.value
+    v.update(_select_step(s, grid, runs, h_semi[s.k1_chatter]))
     h = v["report_euler_dt"]
     i_h = int(np.argmin(np.abs(grid - h)))
     v["report_dt_behaviour"] = {
