@@ -27,6 +27,7 @@ const app = {
   values: {},          // param name -> number | number[] | string | bool
   integ: {},           // integration field -> value (null: off / default)
   result: null,        // the last /api/simulate response shown
+  shownBody: null,     // the request it answers
   pinned: null,        // a pinned response
   seq: 0,              // requests sent
   shown: 0,            // the request whose result is shown
@@ -45,7 +46,9 @@ function fmt(v) {
   if (typeof v !== "number") return String(v);
   if (v === 0) return "0";
   const a = Math.abs(v);
-  return a >= 1e-3 && a < 1e5 ? v.toPrecision(4).replace(/\.?0+$/, "") : v.toExponential(3);
+  if (a < 1e-3 || a >= 1e5) return v.toExponential(3);
+  const t = v.toPrecision(4);
+  return t.includes(".") && !t.includes("e") ? t.replace(/\.?0+$/, "") : t;
 }
 
 function setStatus(text, isError) {
@@ -287,9 +290,10 @@ async function runSimulation() {
   const seq = ++app.seq;
   writeUrl();
   const t0 = performance.now();
+  const body = simulateBody();
   let res;
   try {
-    res = await post("/api/simulate", simulateBody());
+    res = await post("/api/simulate", body);
   } catch (e) {
     setStatus("no answer from the server: " + e, true);
     return;
@@ -304,6 +308,7 @@ async function runSimulation() {
   markInvalid(null);
   app.result = res.data;
   app.shown = seq;
+  app.shownBody = body;
   render();
   const ms = Math.round(performance.now() - t0);
   setStatus(`${res.data.solver}; ${res.data.status_text.join(", ")}; ${res.data.t.length} points in ${ms} ms`, false);
@@ -328,6 +333,7 @@ async function runVerify() {
     return;
   }
   const c = res.data;
+  app.certificate = c;
   $("verdict").textContent = c.verdict;
   $("verdict").className = c.verdict;
   $("verdict-note").textContent = c.cached ? "(cached)" : "";
