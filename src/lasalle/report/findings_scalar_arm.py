@@ -34,7 +34,7 @@ from ..controllers import BacksteppingLaw, BacksteppingScalarArm
 from ..errors import ParameterError
 from ..metrics import overshoot, settling_time
 from ..plants import ScalarArm
-from ..sim import Dopri5, Euler, Status, Trajectory, simulate
+from ..sim import Dopri5, Euler, Trajectory, simulate
 from ._finding import Claim, Evidence, FindingResult, Progress, no_progress
 from .findings_two_link import infer_report_dt, report_loop
 
