@@ -121,6 +121,11 @@ def test_state_with_positive_V1_dot(result):
     assert v["report_law_verdict"] == "refuted" and v["lyapunov_law_verdict"] == "proven"
     cx = v["report_law_counterexample"]
     assert V1_dot_numeric(cx["x"], tau_printed) == pytest.approx(cx["V1_dot"], rel=1e-6) and cx["V1_dot"] > 0
+    # the Lyapunov law's V1_dot vanishes at rest with z = 0 off the target: semidefinite only
+    x_off = v["lyapunov_law_offset_rest_state"]
+    assert x_off[0] - QR == pytest.approx(1.0) and x_off[2] == pytest.approx(k0_(x_off[0], 0.0))
+    assert V1_dot_numeric(x_off, tau_lyapunov) == pytest.approx(0.0, abs=1e-8)
+    assert v["lyapunov_law_V1_dot_at_offset_rest"] == pytest.approx(0.0, abs=1e-12)
     # m(q) never reaches 1, so the printed law never equals the intended one
     assert v["m_range"] == pytest.approx([P1 - 2 * P3, P1 + 2 * P3])
     assert v["printed_law_equals_intended_somewhere"] is False

@@ -390,6 +390,12 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["positive_state_V1_dot_closed_form"] = d.positive_state_V1_dot
     v["positive_state_V1_dot_closed_form_value"] = (m_pos - 2.0) / m_pos**2
     v["positive_state_closed_form_verified"] = d.positive_state_holds
+    # V1_dot of the Lyapunov law vanishes at rest with z = 0 away from q_r: semidefinite only
+    ly = ctrl[BacksteppingLaw.LYAPUNOV]
+    q_off = s.q_ref + 1.0
+    x_off = np.array([[q_off, 0.0, float(ly.k0(plant, np.array([[q_off, 0.0, 0.0]]))[0])]])
+    v["lyapunov_law_offset_rest_state"] = [float(x) for x in x_off[0]]
+    v["lyapunov_law_V1_dot_at_offset_rest"] = float(ly.V_dot(plant, x_off)[0])
     unit, is_nms, xi_nm = tau_unit()
     v["tau_unit_si"] = unit
     v["tau_unit"] = "N m/s" if is_nms else unit
