@@ -167,6 +167,35 @@ def test_H_ratio_against_matrices_built_here(result):
     assert result.values["report_H_over_set_H"]["mrp"]["max_deviation"] > 0.1
 
 
+def test_body_attitude_under_the_report_loop(result):
+    # the report's loop rewritten here, with the body's attitude as a quaternion beside it
+    f = _f("report", "derived", SETTINGS.k1, SETTINGS.k2)
+    rho0 = np.array(SETTINGS.rho0)
+    n = np.linalg.norm(rho0)
+    starts = {"mrp": Rotation.from_mrp(rho0),
+              "gibbs": Rotation.from_rotvec(rho0 / n * 2.0 * np.arctan(n))}
+
+    def rhs(t, y):
+        x, q = y[:6], y[6:]
+        w, v, q0 = x[3:], q[:3], q[3]
+        return np.concatenate([f(t, x), 0.5 * np.concatenate([q0 * w + np.cross(v, w), [-(v @ w)]])])
+
+    got = result.values["true_attitude_error_deg"]
+    for k, r0 in starts.items():
+        y0 = np.concatenate([rho0, SETTINGS.omega0, r0.as_quat()])
+        sol = solve_ivp(rhs, (0.0, SETTINGS.body_horizon), y0, method="DOP853", rtol=1e-12, atol=1e-14)
+        end = Rotation.from_quat(sol.y[6:, -1])
+        assert got[f"{k}_reading"]["initial"] == pytest.approx(np.degrees(r0.magnitude()), abs=1e-9)
+        assert got[f"{k}_reading"]["final"] == pytest.approx(np.degrees(end.magnitude()), abs=1e-6)
+        if k == "mrp":
+            assert result.values["true_attitude_final_mrp_norm"] == pytest.approx(
+                np.linalg.norm(end.as_mrp()), rel=1e-6)
+            # the loop's own rho has settled, the body has not
+            assert np.linalg.norm(sol.y[:3, -1]) < 1e-6 * n
+            assert np.degrees(end.magnitude()) > 0.5 * np.degrees(r0.magnitude())
+    assert result.values["closed_loop_gibbs_residual"] < 1e-8
+
+
 # ---------------------------------------------------------------------------------------------
 # Finding 2: settling per set and verdicts
 # ---------------------------------------------------------------------------------------------

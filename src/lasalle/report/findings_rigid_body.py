@@ -33,6 +33,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -134,6 +135,10 @@ class Settings:
         Output samples of each gain-case run.
     plot_points : int
         At most this many samples of a time history go into a figure and its CSV.
+    body_horizon : float
+        Horizon of the report's closed loop integrated beside the body's true attitude [s].
+    body_points : int
+        Output samples of that run.
     """
 
     k1: float = 1.0
@@ -155,23 +160,25 @@ class Settings:
     scale_points: int = 91
     match_tolerance: float = 1e-6
     settling_horizon: float = 1000.0
-    settling_points: int = 20001
+    settling_points: int = 10001
     verified_sets: tuple[AttitudeSet, ...] = (AttitudeSet.REPORT, AttitudeSet.GIBBS, AttitudeSet.MRP)
     sweep_k1: tuple[float, ...] = (0.0625, 0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
     sweep_k2_min: float = 1.0
     sweep_k2_max: float = 100.0
     sweep_k2_points: int = 48
     sweep_horizon: float = 400.0
-    sweep_points: int = 8001
+    sweep_points: int = 4001
     gain_factors: tuple[tuple[float, float], ...] = ((1.0, 1.0), (4.0, 1.0), (0.25, 1.0), (1.0, 2.0), (1.0, 0.5))
     gain_horizon: float = 2500.0
-    gain_points: int = 50001
+    gain_points: int = 25001
     plot_points: int = 2001
+    body_horizon: float = 200.0
+    body_points: int = 2001
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "rtol", "atol", "signal_amplitude", "signal_duration", "kinematics_rtol",
                      "scale_min", "match_tolerance", "settling_horizon", "sweep_k2_min", "sweep_horizon",
-                     "gain_horizon", "overshoot_floor"):
+                     "gain_horizon", "overshoot_floor", "body_horizon"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ParameterError(f"Settings.{name} must be a finite number > 0; got {v!r}")
@@ -186,7 +193,7 @@ class Settings:
                 f"Settings.sweep_k2_max must exceed sweep_k2_min = {self.sweep_k2_min}; got {self.sweep_k2_max!r}"
             )
         for name, lo in (("signal_points", 3), ("scale_points", 5), ("settling_points", 3),
-                         ("sweep_k2_points", 3), ("sweep_points", 3), ("gain_points", 3), ("plot_points", 3)):
+                         ("sweep_k2_points", 3), ("sweep_points", 3), ("gain_points", 3), ("plot_points", 3), ("body_points", 3)):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= lo):
                 raise ParameterError(f"Settings.{name} must be an integer >= {lo}; got {v!r}")
@@ -218,7 +225,7 @@ class Settings:
             signal_points=201, kinematics_rtol=1e-11, scale_points=46, settling_horizon=500.0,
             settling_points=5001, verified_sets=(AttitudeSet.GIBBS,), sweep_k1=(0.25, 1.0, 4.0),
             sweep_k2_points=16, sweep_horizon=200.0, sweep_points=2001, gain_horizon=2000.0,
-            gain_points=8001, plot_points=501,
+            gain_points=8001, plot_points=501, body_horizon=100.0, body_points=1001,
         )
 
 
@@ -452,6 +459,107 @@ def _settle(s: Settings, tr) -> float:
 def _overshoot(s: Settings, tr) -> float:
     os_ = float(metrics.overshoot(tr)[0])
     return 0.0 if os_ <= s.overshoot_floor else os_
+
+
+def body_attitude_run(s: Settings) -> dict[str, NDArray[np.float64]]:
+    """The report's closed loop (its kinematics and law) with the body's real attitude beside it.
+
+    State ``[rho, omega, R_mrp, R_gibbs, R_2]``: the closed loop from ``RigidBody.dynamics`` and
+    ``PassivityAttitude.u`` (the formulas the simulator compiles), ``R_mrp`` and ``R_gibbs``
+    the body's attitude ``R_dot = R [omega]x`` started from ``rho(0)`` read as MRP (as the
+    report names it) and as a Gibbs vector, and ``R_2`` driven by ``2 omega`` from the Gibbs
+    reading (whose Gibbs vector the report's ``rho`` should equal).  SciPy DOP853 at
+    ``rtol = kinematics_rtol``, ``atol = 1e-3 kinematics_rtol``.
+
+    Returns
+    -------
+    dict
+        ``t (T,)`` [s], ``rho (T, 3)`` [-], ``omega (T, 3)`` [rad/s] and ``R_mrp``, ``R_gibbs``,
+        ``R_2`` ``(T, 3, 3)``.
+    """
+    from scipy.integrate import solve_ivp
+
+    plant = RigidBody(kinematics=ReportRodrigues())
+    ctrl = PassivityAttitude(k1=s.k1, k2=s.k2, law=AttitudeLaw.DERIVED)
+    rho0 = np.asarray(s.rho0, dtype=np.float64)
+
+    def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        x = y[:6]
+        W = skew(x[3:])
+        R = y[6:].reshape(3, 3, 3)
+        dR = np.stack([R[0] @ W, R[1] @ W, R[2] @ (2.0 * W)])
+        return np.concatenate([plant.dynamics(x, ctrl.u(plant, x)), dR.ravel()])
+
+    Rg = Gibbs().to_rotation_matrix(rho0)
+    y0 = np.concatenate([rho0, np.asarray(s.omega0, dtype=np.float64), MRP().to_rotation_matrix(rho0).ravel(),
+                         Rg.ravel(), Rg.ravel()])
+    t = np.linspace(0.0, s.body_horizon, s.body_points)
+    sol = solve_ivp(rhs, (0.0, s.body_horizon), y0, method="DOP853", t_eval=t, rtol=s.kinematics_rtol,
+                    atol=1e-3 * s.kinematics_rtol)
+    if sol.status != 0:
+        raise LasalleError(f"the closed loop with the body's attitude failed: {sol.message}")
+    y = sol.y.T
+    R = y[:, 6:].reshape(-1, 3, 3, 3)
+    return {"t": t, "rho": y[:, :3], "omega": y[:, 3:6], "R_mrp": R[:, 0], "R_gibbs": R[:, 1], "R_2": R[:, 2]}
+
+
+def rotation_angle(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Angle of the rotation ``R (..., 3, 3)`` from the identity [rad], in [0, pi]."""
+    c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
+    S = R - np.swapaxes(R, -1, -2)
+    sn = 0.5 * np.linalg.norm(np.stack([S[..., 2, 1], S[..., 0, 2], S[..., 1, 0]], -1), axis=-1)
+    return np.arctan2(sn, c)
+
+
+def _body_figure(s: Settings, run: Mapping[str, NDArray[np.float64]]) -> Evidence:
+    t = run["t"]
+    nr = np.linalg.norm(run["rho"], axis=-1)
+    series = {
+        "t_s": t,
+        "true_angle_deg_mrp_reading": np.degrees(rotation_angle(run["R_mrp"])),
+        "true_angle_deg_gibbs_reading": np.degrees(rotation_angle(run["R_gibbs"])),
+        "angle_deg_rho_read_as_mrp": np.degrees(4.0 * np.arctan(nr)),
+        "angle_deg_rho_read_as_gibbs": np.degrees(2.0 * np.arctan(nr)),
+    }
+    fig, ax = _new_figure(1, 1, 8.0, 4.6)
+    a = ax[0, 0]
+    a.plot(t, series["true_angle_deg_mrp_reading"], "-", color="C0", label="body, rho(0) read as MRP")
+    a.plot(t, series["angle_deg_rho_read_as_mrp"], "--", color="C0", label="what rho(t) says, read as MRP")
+    a.plot(t, series["true_angle_deg_gibbs_reading"], "-", color="C1", label="body, rho(0) read as Gibbs")
+    a.plot(t, series["angle_deg_rho_read_as_gibbs"], "--", color="C1", label="what rho(t) says, read as Gibbs")
+    a.set_xlabel("time t [s]")
+    a.set_ylabel("rotation angle from the target [deg]")
+    a.set_title("The report's closed loop: its rho goes to 0, the body does not")
+    a.grid(True, alpha=0.3)
+    a.legend(fontsize="small", loc="best")
+    return Evidence(
+        name="rigid_body_true_attitude", title="Where the body really ends under the report's kinematics",
+        figure=fig, series=series,
+        caption=(f"Report kinematics and law, k1 = {s.k1:g} N m, k2 = {s.k2:g} N m, rho(0) = {s.rho0}, omega(0) = "
+                 f"{s.omega0} rad/s. Solid: rotation angle [deg] of the body's attitude R_dot = R [omega(t)]x "
+                 f"integrated beside the loop from rho(0) read as MRP or as Gibbs vector; dashed: the angle "
+                 f"rho(t) stands for under that reading (4 atan|rho|, 2 atan|rho|). SciPy DOP853, rtol = "
+                 f"{s.kinematics_rtol:g}."),
+    )
+
+
+def verdicts_of(s: Settings) -> dict[str, dict[str, Any]]:
+    """``lasalle.verify`` of each (set in ``verified_sets``, law) pair at the report's gains.
+
+    Returns ``{set: {law: {"verdict", "V_dot", "counterexample"}}}`` (plain JSON values).
+    """
+    verdicts: dict[str, dict[str, Any]] = {}
+    for kind in s.verified_sets:
+        verdicts[kind.value] = {}
+        for law in (AttitudeLaw.DERIVED, AttitudeLaw.REPORT_CLOSED_FORM):
+            cert = verify(RigidBody(kinematics=_kinematics(kind)), PassivityAttitude(k1=s.k1, k2=s.k2, law=law),
+                          region=None)
+            verdicts[kind.value][law.value] = {
+                "verdict": cert.verdict.value,
+                "V_dot": str(cert.V_dot),
+                "counterexample": None if cert.counterexample is None else cert.counterexample.to_json(),
+            }
+    return verdicts
 
 
 def _peak_rise(tr) -> float:
@@ -774,6 +882,17 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     values: dict[str, Any] = {}
     claims: list[Claim] = []
     evidence: list[Evidence] = []
+    # SymPy's verdicts in a second thread, beside the compiled runs (which release the GIL)
+    pool = ThreadPoolExecutor(max_workers=1)
+    try:
+        verdict_job = pool.submit(verdicts_of, s)
+        return _compute(s, progress, values, claims, evidence, verdict_job)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _compute(s: Settings, progress: Progress, values: dict[str, Any], claims: list[Claim],
+             evidence: list[Evidence], verdict_job: Future) -> FindingResult:
 
     # --- finding 2a: kinematics -----------------------------------------------------------
     progress("kinematics: rotation matrix beside each parameter set")
@@ -840,6 +959,42 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         evidence=(ev_k1.name, ev_k2.name),
     ))
 
+    progress("kinematics: the body's attitude under the report's closed loop")
+    run = body_attitude_run(s)
+    g2 = parameters_of(AttitudeSet.GIBBS, run["R_2"])
+    values["closed_loop_gibbs_residual"] = float(
+        np.max(np.linalg.norm(run["rho"] - g2, axis=-1)) / np.max(np.linalg.norm(run["rho"], axis=-1))
+    )
+    angles = {k: np.degrees(rotation_angle(run[f"R_{k}"])) for k in ("mrp", "gibbs")}
+    values["true_attitude_error_deg"] = {
+        f"{k}_reading": {"initial": float(a[0]), "final": float(a[-1]), "at_s": s.body_horizon}
+        for k, a in angles.items()
+    }
+    values["final_norm_rho_body_run"] = float(np.linalg.norm(run["rho"][-1]))
+    values["true_attitude_final_mrp_norm"] = float(np.linalg.norm(parameters_of(AttitudeSet.MRP, run["R_mrp"][-1])))
+    ev_b = _body_figure(s, run)
+    evidence.append(ev_b)
+    ta = values["true_attitude_error_deg"]
+    claims.append(Claim(
+        section=SECTION,
+        report="the designed control stabilizes all the components of the modified Rodrigues parameter (III.C)",
+        measured=(
+            f"The report's rho reaches {values['final_norm_rho_body_run']:.2g} at {s.body_horizon:g} s, but the body, "
+            f"whose attitude follows R_dot = R [omega]x with the same omega(t), turns from {ta['mrp_reading']['initial']:.3g} "
+            f"deg to {ta['mrp_reading']['final']:.3g} deg off the target when rho(0) is read as MRP (from "
+            f"{ta['gibbs_reading']['initial']:.3g} to {ta['gibbs_reading']['final']:.3g} deg read as Gibbs); the "
+            f"body's MRP ends at |sigma| = {values['true_attitude_final_mrp_norm']:.3g} (|rho(0)| = "
+            f"{np.linalg.norm(s.rho0):.3g}). The "
+            f"report's rho is the Gibbs vector of an attitude turning at 2 omega (residual "
+            f"{values['closed_loop_gibbs_residual']:.2g} on this run), not the body's. SciPy DOP853 rtol "
+            f"{s.kinematics_rtol:g}."
+        ),
+        holds=bool(values["true_attitude_final_mrp_norm"] < s.settling_fraction * float(np.linalg.norm(s.rho0))),
+        evidence=(ev_b.name,),
+    ))
+
+    n_kinematics_claims = len(claims)
+
     # --- finding 2b: settling per set, verify verdicts ------------------------------------
     progress("kinematics: settling time under each parameter set")
     runs2: dict[tuple[AttitudeSet, AttitudeLaw], Any] = {}
@@ -858,41 +1013,8 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     values["settling_time_note"] = (
         None if not unsettled else f"not settled within {s.settling_horizon:g} s: {', '.join(unsettled)}"
     )
-    progress("kinematics: symbolic verdicts of each (set, law) pair")
-    verdicts: dict[str, dict[str, Any]] = {}
-    for kind in s.verified_sets:
-        verdicts[kind.value] = {}
-        for law in (AttitudeLaw.DERIVED, AttitudeLaw.REPORT_CLOSED_FORM):
-            cert = verify(RigidBody(kinematics=_kinematics(kind)), PassivityAttitude(k1=s.k1, k2=s.k2, law=law),
-                          region=None)
-            verdicts[kind.value][law.value] = {
-                "verdict": cert.verdict.value,
-                "V_dot": str(cert.V_dot),
-                "counterexample": None if cert.counterexample is None else cert.counterexample.to_json(),
-            }
-    values["verify"] = verdicts
     ev_s = _settling_by_set_figure(s, runs2, settle2)
     evidence.append(ev_s)
-    refuted = [f"{k}/{law}" for k, d in verdicts.items() for law, v in d.items() if v["verdict"] == "refuted"]
-    st = values["settling_time"]
-    stc = values["settling_time_closed_form"]
-    claims.append(Claim(
-        section=SECTION,
-        report=("u = -k2 tanh(omega) - (dW/drho [I + [rho]x + rho rho^T])^T with W = k1 ln(1 + rho^T rho) "
-                "stabilises the body (III.B)"),
-        measured=(
-            f"2 % settling with k1 = {s.k1:g}, k2 = {s.k2:g}, derived law: report eq. {_fmt_s(st['report'])}, Gibbs "
-            f"{_fmt_s(st['gibbs'])}, MRP {_fmt_s(st['mrp'])}; the report's closed form -2 k1 rho applied unchanged: "
-            f"{_fmt_s(stc['report'])}, {_fmt_s(stc['gibbs'])}, {_fmt_s(stc['mrp'])}. Symbolic verdicts: "
-            + "; ".join(f"{k}: " + ", ".join(f"{law} {v['verdict']}" for law, v in d.items()) for k, d in verdicts.items())
-            + (" (refuted: the closed form is the derived law only for the report's own equation)" if refuted else "")
-            + f". Dopri5 rtol {s.rtol:g}, horizon {s.settling_horizon:g} s."
-        ),
-        holds=all(v is not None for v in st.values()) and all(
-            v["verdict"] == "proven" for d in verdicts.values() for law, v in d.items() if law == AttitudeLaw.DERIVED.value
-        ),
-        evidence=(ev_s.name,),
-    ))
 
     # --- finding 3: the gain grid ---------------------------------------------------------
     progress("gains: sweeping (k1, k2)")
@@ -1000,6 +1122,30 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     values["gain_claims_peak_rise"] = {
         k: c.holds for k, c in _gain_claims(s, cases, (ev_g1.name, ev_g2.name), overshoot_key="peak_rise")
     }
+    progress("kinematics: symbolic verdicts of each (set, law) pair (computed beside the runs)")
+    verdicts = verdict_job.result()
+    values["verify"] = verdicts
+    refuted = [f"{k}/{law}" for k, d in verdicts.items() for law, v in d.items() if v["verdict"] == "refuted"]
+    st = values["settling_time"]
+    stc = values["settling_time_closed_form"]
+    claims.insert(n_kinematics_claims, Claim(
+        section=SECTION,
+        report=("u = -k2 tanh(omega) - (dW/drho [I + [rho]x + rho rho^T])^T with W = k1 ln(1 + rho^T rho) "
+                "stabilises the body (III.B)"),
+        measured=(
+            f"2 % settling with k1 = {s.k1:g}, k2 = {s.k2:g}, derived law: report eq. {_fmt_s(st['report'])}, Gibbs "
+            f"{_fmt_s(st['gibbs'])}, MRP {_fmt_s(st['mrp'])}; the report's closed form -2 k1 rho applied unchanged: "
+            f"{_fmt_s(stc['report'])}, {_fmt_s(stc['gibbs'])}, {_fmt_s(stc['mrp'])}. Symbolic verdicts: "
+            + "; ".join(f"{k}: " + ", ".join(f"{law} {v['verdict']}" for law, v in d.items()) for k, d in verdicts.items())
+            + (" (refuted: the closed form is the derived law only for the report's own equation)" if refuted else "")
+            + f". Dopri5 rtol {s.rtol:g}, horizon {s.settling_horizon:g} s."
+        ),
+        holds=all(v is not None for v in st.values()) and all(
+            v["verdict"] == "proven" for d in verdicts.values() for law, v in d.items() if law == AttitudeLaw.DERIVED.value
+        ),
+        evidence=(ev_s.name,),
+    ))
+
     return FindingResult(section=SECTION, values=values, claims=tuple(claims), evidence=tuple(evidence))
 
 
