@@ -529,7 +529,7 @@ def _body_figure(s: Settings, run: Mapping[str, NDArray[np.float64]]) -> Evidenc
     a.plot(t, series["angle_deg_rho_read_as_gibbs"], "--", color="C1", label="what rho(t) says, read as Gibbs")
     a.set_xlabel("time t [s]")
     a.set_ylabel("rotation angle from the target [deg]")
-    a.set_title("The report's closed loop: its rho goes to 0, the body does not")
+    a.set_title("The report's closed loop: the body's attitude beside what rho says")
     a.grid(True, alpha=0.3)
     a.legend(fontsize="small", loc="best")
     return Evidence(
@@ -979,15 +979,15 @@ def _compute(s: Settings, progress: Progress, values: dict[str, Any], claims: li
         section=SECTION,
         report="the designed control stabilizes all the components of the modified Rodrigues parameter (III.C)",
         measured=(
-            f"The report's rho reaches {values['final_norm_rho_body_run']:.2g} at {s.body_horizon:g} s, but the body, "
-            f"whose attitude follows R_dot = R [omega]x with the same omega(t), turns from {ta['mrp_reading']['initial']:.3g} "
-            f"deg to {ta['mrp_reading']['final']:.3g} deg off the target when rho(0) is read as MRP (from "
-            f"{ta['gibbs_reading']['initial']:.3g} to {ta['gibbs_reading']['final']:.3g} deg read as Gibbs); the "
-            f"body's MRP ends at |sigma| = {values['true_attitude_final_mrp_norm']:.3g} (|rho(0)| = "
-            f"{np.linalg.norm(s.rho0):.3g}). The "
-            f"report's rho is the Gibbs vector of an attitude turning at 2 omega (residual "
-            f"{values['closed_loop_gibbs_residual']:.2g} on this run), not the body's. SciPy DOP853 rtol "
-            f"{s.kinematics_rtol:g}."
+            f"The report's |rho| reaches {values['final_norm_rho_body_run']:.2g} at {s.body_horizon:g} s; the body, "
+            f"whose attitude follows R_dot = R [omega]x with the same omega(t), goes from "
+            f"{ta['mrp_reading']['initial']:.3g} deg to {ta['mrp_reading']['final']:.3g} deg off the target with rho(0) "
+            f"read as MRP (from {ta['gibbs_reading']['initial']:.3g} to {ta['gibbs_reading']['final']:.3g} deg read as "
+            f"Gibbs); the body's MRP ends at |sigma| = {values['true_attitude_final_mrp_norm']:.3g} (|rho(0)| = "
+            f"{np.linalg.norm(s.rho0):.3g}). On this run rho(t) "
+            + ("equals" if values["closed_loop_gibbs_residual"] < s.match_tolerance else "does not equal")
+            + f" the Gibbs vector of an attitude turning at 2 omega (relative residual "
+            f"{values['closed_loop_gibbs_residual']:.2g}). SciPy DOP853 rtol {s.kinematics_rtol:g}."
         ),
         holds=bool(values["true_attitude_final_mrp_norm"] < s.settling_fraction * float(np.linalg.norm(s.rho0))),
         evidence=(ev_b.name,),
@@ -1126,18 +1126,21 @@ def _compute(s: Settings, progress: Progress, values: dict[str, Any], claims: li
     verdicts = verdict_job.result()
     values["verify"] = verdicts
     refuted = [f"{k}/{law}" for k, d in verdicts.items() for law, v in d.items() if v["verdict"] == "refuted"]
+    proven_cf = [k for k, d in verdicts.items() if d[AttitudeLaw.REPORT_CLOSED_FORM.value]["verdict"] == "proven"]
     st = values["settling_time"]
     stc = values["settling_time_closed_form"]
     claims.insert(n_kinematics_claims, Claim(
         section=SECTION,
         report=("u = -k2 tanh(omega) - (dW/drho [I + [rho]x + rho rho^T])^T with W = k1 ln(1 + rho^T rho) "
-                "stabilises the body (III.B)"),
+                "makes the system passive and, by Barbashin-Krasovskii-LaSalle, stable (III.B)"),
         measured=(
-            f"2 % settling with k1 = {s.k1:g}, k2 = {s.k2:g}, derived law: report eq. {_fmt_s(st['report'])}, Gibbs "
+            f"With the law derived for each set's H (the report's for its own equation), 2 % settling with "
+            f"k1 = {s.k1:g}, k2 = {s.k2:g}: report eq. {_fmt_s(st['report'])}, Gibbs "
             f"{_fmt_s(st['gibbs'])}, MRP {_fmt_s(st['mrp'])}; the report's closed form -2 k1 rho applied unchanged: "
             f"{_fmt_s(stc['report'])}, {_fmt_s(stc['gibbs'])}, {_fmt_s(stc['mrp'])}. Symbolic verdicts: "
             + "; ".join(f"{k}: " + ", ".join(f"{law} {v['verdict']}" for law, v in d.items()) for k, d in verdicts.items())
-            + (" (refuted: the closed form is the derived law only for the report's own equation)" if refuted else "")
+            + (f" (the closed form is proven for: {', '.join(proven_cf) or 'no set'}; refuted for: {', '.join(refuted)})"
+               if refuted else "")
             + f". Dopri5 rtol {s.rtol:g}, horizon {s.settling_horizon:g} s."
         ),
         holds=all(v is not None for v in st.values()) and all(
