@@ -783,7 +783,7 @@ def _gain_figures(s: Settings, cases: Sequence[Mapping[str, Any]], runs) -> tupl
     for kind in (AttitudeSet.REPORT, AttitudeSet.MRP):
         trs = [runs[(i, kind)] for i in range(len(cases))]
         t = trs[0].t
-        # draw until every case has settled (or the whole horizon), at least the baseline's 3x
+        # draw to 1.5 x the slowest settling time (the whole horizon if none settled)
         ends = [c[kind.value]["settling_time"] for c in cases]
         t_end = min(t[-1], 1.5 * max(e for e in ends if e is not None)) if any(e is not None for e in ends) else t[-1]
         keep = np.flatnonzero(t <= t_end)
