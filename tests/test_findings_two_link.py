@@ -167,6 +167,8 @@ def test_accurate_run_does_not_chatter(result):
     assert v["chattering_in_accurate_k1_2"] is False
     assert max(v["chattering_index_accurate"].values()) < 0.1
     assert v["chattering_index_report_loop"]["k1=2"] > 0.9
+    # the threshold sits in the gap the sweep shows between quiet and chattering runs
+    assert v["chattering_index_max_not_chattering"] < v["chattering_index_threshold"] < v["chattering_index_min_chattering"]
 
 
 # --- finding 5 ------------------------------------------------------------------------------

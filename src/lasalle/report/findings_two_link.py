@@ -276,6 +276,7 @@ class Verdict:
     index: float  #: chattering index of u on the tail's samples [-] (0 for a diverged run)
     amplitude: float  #: half peak-to-peak of the two-step component of u in the tail [N m]
     persistence: float  #: that amplitude in the tail's second half over its first half [-]
+    visible: bool  #: amplitude above the round-off floor 1e-9 max |u|
 
 
 def classify(traj: Trajectory, run: int, grid: NDArray[np.float64], *, tail_fraction: float,
@@ -307,7 +308,8 @@ def classify(traj: Trajectory, run: int, grid: NDArray[np.float64], *, tail_frac
     """
     one = _one_run(traj, run)
     if one.status[0] != Status.OK:
-        return Verdict(behaviour=Behaviour.DIVERGES, index=0.0, amplitude=math.inf, persistence=math.inf)
+        return Verdict(behaviour=Behaviour.DIVERGES, index=0.0, amplitude=math.inf, persistence=math.inf,
+                       visible=True)
     t_start = (1.0 - tail_fraction) * grid[-1]
     tail = grid[grid >= t_start]
     index = float(chattering_index(one, grid=tail)[0])
@@ -323,7 +325,8 @@ def classify(traj: Trajectory, run: int, grid: NDArray[np.float64], *, tail_frac
     else:
         settled = bool(np.isfinite(settling_time(one)[0]))
         behaviour = Behaviour.SETTLES if settled else Behaviour.OSCILLATES
-    return Verdict(behaviour=behaviour, index=index, amplitude=amplitude, persistence=float(persistence))
+    return Verdict(behaviour=behaviour, index=index, amplitude=amplitude, persistence=float(persistence),
+                   visible=amplitude > floor)
 
 
 def _two_step_amplitude(u: NDArray[np.float64]) -> float:
@@ -823,6 +826,12 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["chattering_index_accurate"] = {_key(k): ver_acc[k].index for k in ks}
     v["chattering_index_report_loop"] = {_key(k): classify(semi[k], 0, semi[k].t, **kw).index for k in ks}
     v["chattering_index_threshold"] = s.index_threshold
+    # the data behind the threshold: the index of every bounded swept run, by verdict
+    swept = [r.verdict for sc in Scheme for k in ks for r in runs[sc][k] if r.verdict.behaviour is not Behaviour.DIVERGES]
+    quiet = [x.index for x in swept if x.behaviour is not Behaviour.CHATTERS and x.visible]
+    loud = [x.index for x in swept if x.behaviour is Behaviour.CHATTERS]
+    v["chattering_index_max_not_chattering"] = max(quiet) if quiet else None
+    v["chattering_index_min_chattering"] = min(loud) if loud else None
     v["chattering_amplitude_report_loop_k1_2"] = _finite(classify(semi[kc], 0, semi[kc].t, **kw).amplitude)
     v["settling_time_report_loop"] = {_key(k): _finite(semi_m[k][0]) for k in ks}
     v["overshoot_report_loop"] = {_key(k): semi_m[k][1] for k in ks}
