@@ -27,14 +27,40 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from . import cli as base
-from .cli import (
+from .errors import LasalleError
+from .report import cases as C
+
+# The group, its table of commands and register() come before the import of lasalle.cli: that
+# module imports this one at its end and calls register(); when this module is imported first,
+# lasalle.cli runs (and calls register) in the middle of this import, and Typer only reads the
+# group's commands later, when the command line is parsed.
+sweep_app = typer.Typer(
+    help="Sweep gains x initial conditions through the batched simulator; metrics into a resumable Zarr store.",
+    no_args_is_help=True,
+    rich_markup_mode="rich",
+)
+_COMMANDS: dict[str, Any] = {}
+#: The sub-commands of ``lasalle sweep`` by system name (filled once, as this module loads).
+SWEEP_COMMANDS: Mapping[str, Any] = MappingProxyType(_COMMANDS)
+
+
+def register(app: typer.Typer, groups: Mapping[str, Mapping[str, Any]]) -> Mapping[str, Mapping[str, Any]]:
+    """Add the ``sweep`` group to the root ``app``; return ``groups`` with ``sweep`` added.
+
+    ``groups`` is :data:`lasalle.cli.GROUP_COMMANDS`, the groups whose arguments the
+    pre-pass checks (so that ``--kp 10 20`` and ``--q-ref 0.4 0`` take their numbers as in
+    ``lasalle simulate``); cli.py rebinds it to the result.
+    """
+    app.add_typer(sweep_app, name="sweep")
+    return MappingProxyType({**groups, "sweep": SWEEP_COMMANDS})
+
+
+from . import cli as base  # noqa: E402
+from .cli import (  # noqa: E402
     AttJ, AttK1, AttK2, AttKinematics, AttLaw, AttShadow, ArmDamping, ArmG, ArmK1, ArmKp, ArmL1, ArmL2, ArmM1,
     ArmM2, ArmQRef, Atol, BsK, BsLaw, BsP1, BsP3, BsQRef, CliError, Dt, Rtol, SamplePeriod, SolverOpt, TFinal, TStep,
     _Common, _opt, _make_solver, _t_eval, _t_final, rigid_body_system, scalar_arm_system, two_link_system,
 )
-from .errors import LasalleError
-from .report import cases as C
 
 #: Exit status of an interrupted sweep (Ctrl-C), as shells use for SIGINT.
 EXIT_INTERRUPTED = 130
@@ -206,25 +232,31 @@ def _run_sweep(system: str, plant: Any, controller: Any, *, grid: Sequence[str] 
     first: list[int] = []
     columns = (TextColumn("[progress.description]{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[rate]}"), TextColumn("left"), TimeRemainingColumn())
-    with Progress(*columns, console=stderr, transient=False) as bar:
-        task = bar.add_task(f"sweep {system}", total=plan.n_runs, rate="")
+    bar = Progress(*columns, console=stderr, transient=False)
+    task = bar.add_task(f"sweep {system}", total=plan.n_runs, rate="")
 
-        def progress(done: int, total: int) -> None:
-            if not first:
-                first.append(done)
-            dt = time.perf_counter() - started
-            rate = (done - first[0]) / dt if dt > 0 else 0.0
-            bar.update(task, completed=done, rate=f"{rate:,.0f} runs/s" if done > first[0] else "")
+    def progress(done: int, total: int) -> None:
+        # the bar appears once the store is open (a refused store prints only its error)
+        if not first:
+            first.append(done)
+            bar.start()
+        dt = time.perf_counter() - started
+        rate = (done - first[0]) / dt if dt > 0 else 0.0
+        bar.update(task, completed=done, rate=f"{rate:,.0f} runs/s" if done > first[0] else "")
 
-        try:
-            res = sweep(plant, controller, axes, ics, names, out=out, execution=execution, new_store=new_store,
-                        progress=progress, **kw)
-        except SweepInterrupted as e:
+    try:
+        res = sweep(plant, controller, axes, ics, names, out=out, execution=execution, new_store=new_store,
+                    progress=progress, **kw)
+    except SweepInterrupted as e:
+        if first:
             bar.stop()
-            typer.echo(f"Interrupted: {e}", err=True)
-            raise typer.Exit(EXIT_INTERRUPTED) from None
-        except LasalleError as e:
-            raise CliError(str(e)) from None
+        typer.echo(f"Interrupted: {e}", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except LasalleError as e:
+        if first:
+            bar.stop()
+        raise CliError(str(e)) from None
+    bar.stop()
     written = _plots(out, pairs, ics)
     console = base._console()
     resumed = f", {res.resumed} resumed from the store" if res.resumed else ""
@@ -262,13 +294,6 @@ def _plots(out: Path, pairs: Sequence[tuple[str, str]], ics: Any) -> list[Path]:
 def _common(out: Path, t_final: float | None, solver: Any, dt: float | None, rtol: float | None, atol: float | None,
             sample_period: float | None, t_step: float | None) -> _Common:
     return _Common(out, None, t_final, solver, dt, rtol, atol, sample_period, t_step)
-
-
-sweep_app = typer.Typer(
-    help="Sweep gains x initial conditions through the batched simulator; metrics into a resumable Zarr store.",
-    no_args_is_help=True,
-    rich_markup_mode="rich",
-)
 
 
 @sweep_app.command("two-link")
@@ -381,18 +406,4 @@ def sweep_rigid_body(
                common=_common(out, t_final, solver, dt, rtol, atol, sample_period, t_step))
 
 
-#: The sub-commands of ``lasalle sweep`` by system name.
-SWEEP_COMMANDS: Mapping[str, Any] = MappingProxyType(
-    {"two-link": sweep_two_link, "scalar-arm": sweep_scalar_arm, "rigid-body": sweep_rigid_body}
-)
-
-
-def register(app: typer.Typer, groups: Mapping[str, Mapping[str, Any]]) -> Mapping[str, Mapping[str, Any]]:
-    """Add the ``sweep`` group to the root ``app``; return ``groups`` with ``sweep`` added.
-
-    ``groups`` is :data:`lasalle.cli.GROUP_COMMANDS`, the groups whose arguments the
-    pre-pass checks (so that ``--kp 10 20`` and ``--q-ref 0.4 0`` take their numbers as in
-    ``lasalle simulate``); cli.py rebinds it to the result.
-    """
-    app.add_typer(sweep_app, name="sweep")
-    return MappingProxyType({**groups, "sweep": SWEEP_COMMANDS})
+_COMMANDS.update({"two-link": sweep_two_link, "scalar-arm": sweep_scalar_arm, "rigid-body": sweep_rigid_body})
