@@ -12,9 +12,9 @@ Run with ``make bench`` (after ``benchmarks/run.py``) or ``python benchmarks/swe
    without and once with the same metric functions.  Prints runs/s of each and the overhead
    ratios.  Target (issue 5): the sweep within 10 % of the plain batched simulator.
 2. **Memory.**  Peak resident memory (``resource.getrusage`` max RSS, each in a fresh process)
-   of a ``--memory-runs`` sweep (default 1 000 000; 1 s runs, so that it finishes in minutes)
-   for each ``--chunk-runs`` value, beside a sweep a tenth as large: peak memory follows the
-   chunk size, not the number of runs.
+   of a ``--memory-runs`` sweep (default 1 000 000; 1 s runs on a 101-point output grid, so
+   that it finishes in minutes) for each ``--memory-chunks`` value, beside a sweep a tenth as
+   large: peak memory follows the chunk size, not the number of runs.
 """
 
 from __future__ import annotations
@@ -40,6 +40,9 @@ T_FINAL = 10.0
 SOLVER = L.Dopri5(rtol=1e-6, atol=1e-9)
 METRICS = ("settling_time", "overshoot", "peak_u", "chattering")
 METRIC_FUNCTIONS = (M.settling_time, M.overshoot, M.peak_input, M.chattering_index)
+#: Output grid of the memory sweep: 101 points (memory is chunk_runs x points; fewer points make
+#: the million runs take minutes, not an hour, on two cores).
+MEMORY_T_EVAL = np.linspace(0.0, 1.0, 101)
 GRID = (Axis.linear("k1", 0.5, 4.0, 10), Axis.log("Kp", 2.0, 50.0, 10))
 
 
@@ -102,7 +105,7 @@ def _memory_child(runs: int, chunk_runs: int) -> None:
     try:
         t = time.perf_counter()
         sweep(L.TwoLinkArm(), L.PassivityArm(), GRID, _ics(runs), METRICS, out=out / "s", t_final=1.0,
-              solver=SOLVER, chunk_runs=chunk_runs)
+              solver=SOLVER, t_eval=MEMORY_T_EVAL, chunk_runs=chunk_runs)
         dt = time.perf_counter() - t
     finally:
         shutil.rmtree(out, ignore_errors=True)
@@ -111,7 +114,7 @@ def _memory_child(runs: int, chunk_runs: int) -> None:
 
 
 def memory(runs: int, chunk_sizes: list[int]) -> None:
-    print(f"memory: peak RSS of a two-link sweep (1 s runs, 1001 output points), fresh process each")
+    print("memory: peak RSS of a two-link sweep (1 s runs, 101 output points), a fresh process each")
     for c in chunk_sizes:
         for n in (max(runs // 10, 100), runs):
             p = subprocess.run([sys.executable, __file__, "--memory-child", str(n), str(c)], capture_output=True,

@@ -280,3 +280,18 @@ def test_certificate_once_per_gain_point(tmp_path):
     for i, k in enumerate(grid[0].values):
         want = verify(sa, dataclasses.replace(bs, k=k), region=None).verdict.value
         assert ds.certificate.values[i] == VERDICT_CODES[want]
+
+
+def test_trajectories_on_request_equal_simulate(tmp_path):
+    ics = ICPoints([[1.0, -0.5, 0.0, 0.0], [0.2, 0.3, 0.1, 0.0]])
+    sweep(ARM, CTRL, [Axis("k1", [0.5, 2.0])], ics, ["final_error"], out=tmp_path / "t", trajectories=True,
+          **dict(KW, chunk_runs=1))
+    ds = xr.open_zarr(tmp_path / "t")
+    assert ds.x.dims == ("k1", "run", "time", "state") and ds.u.dims == ("k1", "run", "time", "input")
+    assert ds.state.values.tolist() == list(ARM.state_names) and ds.input.values.tolist() == ["u1", "u2"]
+    np.testing.assert_array_equal(ds.time.values, T_EVAL)
+    tr = L.simulate(ARM, dataclasses.replace(CTRL, k1=2.0), ics.x0[1:], T_FINAL, solver=SOLVER, t_eval=T_EVAL)
+    np.testing.assert_array_equal(ds.x.values[1, 1], tr.x[0])
+    np.testing.assert_array_equal(ds.u.values[1, 1], tr.u[0])
+    np.testing.assert_array_equal(ds.V.values[1, 1], tr.V[0])
+    assert ds.attrs["trajectories"] is True

@@ -120,6 +120,10 @@ Scheduler = Annotated[
 LocalCluster = Annotated[
     Optional[int], _opt("--local-cluster", "Start a local Dask cluster of N worker processes.", _EXEC, "N")
 ]
+Trajectories = Annotated[
+    bool, typer.Option("--trajectories", rich_help_panel=_OUT,
+                       help="Also store x, u and V at every output time (the store grows with runs x points)."),
+]
 NewStore = Annotated[
     bool, typer.Option("--new-store", rich_help_panel=_OUT, help="Replace a store of a different sweep at --out.")
 ]
@@ -202,7 +206,7 @@ def _plot_pairs(texts: Sequence[str] | None) -> list[tuple[str, str]]:
 def _run_sweep(system: str, plant: Any, controller: Any, *, grid: Sequence[str] | None, ic_grid: Sequence[str] | None,
                ic_random: int | None, seed: int | None, ic_range: Sequence[str] | None, metrics: str | None,
                out: Path, plot: Sequence[str] | None, chunk_runs: int | None, scheduler: str | None,
-               local_cluster: int | None, new_store: bool, common: _Common) -> None:
+               local_cluster: int | None, new_store: bool, trajectories: bool, common: _Common) -> None:
     from .sweep import DEFAULT_CHUNK_RUNS, SweepInterrupted, prepare, sweep
     from .sweep.metrics import DEFAULT_METRICS
 
@@ -217,7 +221,7 @@ def _run_sweep(system: str, plant: Any, controller: Any, *, grid: Sequence[str] 
     pairs = _plot_pairs(plot)
     execution = _execution(scheduler, local_cluster)
     kw = dict(t_final=t_final, solver=solver, t_eval=t_eval, sample_period=common.sample_period,
-              chunk_runs=DEFAULT_CHUNK_RUNS if chunk_runs is None else chunk_runs)
+              chunk_runs=DEFAULT_CHUNK_RUNS if chunk_runs is None else chunk_runs, trajectories=trajectories)
     try:
         plan = prepare(plant, controller, axes, ics, names, **kw).plan
     except LasalleError as e:
@@ -326,12 +330,13 @@ def sweep_two_link(
     scheduler: Scheduler = None,
     local_cluster: LocalCluster = None,
     new_store: NewStore = False,
+    trajectories: Trajectories = False,
 ) -> None:
     """Two-link arm under u = g(q) - Kp (q - q_ref) - k1 tanh(dq); axes e.g. k1, Kp, D, m2, q_ref1; q1, q2, dq1, dq2."""
     plant, controller = two_link_system(kp, k1, q_ref, damping, m1, m2, l1, l2, g)
     _run_sweep("two-link", plant, controller, grid=grid, ic_grid=ic_grid, ic_random=ic_random, seed=seed,
                ic_range=ic_range, metrics=metrics, out=out, plot=plot, chunk_runs=chunk_runs, scheduler=scheduler,
-               local_cluster=local_cluster, new_store=new_store,
+               local_cluster=local_cluster, new_store=new_store, trajectories=trajectories,
                common=_common(out, t_final, solver, dt, rtol, atol, sample_period, t_step))
 
 
@@ -361,12 +366,13 @@ def sweep_scalar_arm(
     scheduler: Scheduler = None,
     local_cluster: LocalCluster = None,
     new_store: NewStore = False,
+    trajectories: Trajectories = False,
 ) -> None:
     """Scalar arm with integrator under backstepping; axes e.g. k, q_ref, p1, p3; q, dq, xi."""
     plant, controller = scalar_arm_system(law, k, q_ref, p1, p3)
     _run_sweep("scalar-arm", plant, controller, grid=grid, ic_grid=ic_grid, ic_random=ic_random, seed=seed,
                ic_range=ic_range, metrics=metrics, out=out, plot=plot, chunk_runs=chunk_runs, scheduler=scheduler,
-               local_cluster=local_cluster, new_store=new_store,
+               local_cluster=local_cluster, new_store=new_store, trajectories=trajectories,
                common=_common(out, t_final, solver, dt, rtol, atol, sample_period, t_step))
 
 
@@ -397,12 +403,13 @@ def sweep_rigid_body(
     scheduler: Scheduler = None,
     local_cluster: LocalCluster = None,
     new_store: NewStore = False,
+    trajectories: Trajectories = False,
 ) -> None:
     """Rigid-body attitude under passivity feedback; axes e.g. k1, k2, J; rho1..3, omega1..3."""
     plant, controller = rigid_body_system(k1, k2, attitude_law, kinematics, shadow, j)
     _run_sweep("rigid-body", plant, controller, grid=grid, ic_grid=ic_grid, ic_random=ic_random, seed=seed,
                ic_range=ic_range, metrics=metrics, out=out, plot=plot, chunk_runs=chunk_runs, scheduler=scheduler,
-               local_cluster=local_cluster, new_store=new_store,
+               local_cluster=local_cluster, new_store=new_store, trajectories=trajectories,
                common=_common(out, t_final, solver, dt, rtol, atol, sample_period, t_step))
 
 

@@ -22,6 +22,7 @@ class RunSettings:
     t_eval: NDArray[np.float64]
     sample_period: float | None
     divergence_bound: float
+    trajectories: bool = False  #: also return x, u, V at every output time
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,7 +42,8 @@ class ChunkTask:
 def run_chunk(task: ChunkTask, settings: RunSettings, metrics: tuple[Metric, ...]) -> dict[str, NDArray[Any]]:
     """Simulate one chunk and reduce it to its metrics: ``{name: array of task.shape}``.
 
-    Only the metrics (and ``status``) leave the function, not the trajectories.
+    Only the metrics (and ``status``) leave the function, and the trajectories ``x``, ``u``,
+    ``V`` only when ``settings.trajectories`` asks for them.
     """
     traj = simulate(
         task.plant, task.controller, task.x0, settings.t_final, solver=settings.solver, t_eval=settings.t_eval,
@@ -49,6 +51,11 @@ def run_chunk(task: ChunkTask, settings: RunSettings, metrics: tuple[Metric, ...
     )
     out: dict[str, NDArray[Any]] = {k: v.reshape(task.shape) for k, v in run_metrics(traj, metrics).items()}
     out["status"] = traj.status.astype(np.int8).reshape(task.shape)
+    if settings.trajectories:
+        T = traj.t.size
+        out["x"] = traj.x.reshape(task.shape + (T, traj.x.shape[2]))
+        out["u"] = traj.u.reshape(task.shape + (T, traj.u.shape[2]))
+        out["V"] = traj.V.reshape(task.shape + (T,))
     return out
 
 

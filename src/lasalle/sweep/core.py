@@ -206,6 +206,7 @@ class _Sweep:
             "simulate": {
                 "t_final": s.t_final, "solver": canonical(s.solver), "t_eval": s.t_eval.tolist(),
                 "sample_period": s.sample_period, "divergence_bound": s.divergence_bound,
+                "trajectories": s.trajectories,
             },
             "chunk_shape": list(self.plan.chunk_shape),
             "code": {"lasalle": __version__, "source_digest": _code_digest()},
@@ -242,6 +243,24 @@ class _Sweep:
         out.append(Variable("status", self.dims, shape, "i1", chunks,
                             {"description": "how each run ended (lasalle.Status)",
                              "flag_values": [int(s) for s in Status], "flag_meanings": STATUS_MEANINGS, **extra}, -1))
+        if self.settings.trajectories:
+            te = self.settings.t_eval
+            states, inputs = tuple(self.plant.state_names), tuple(self.plant.input_names)
+            out += [
+                Variable("time", ("time",), te.shape, "f8", te.shape, {"long_name": "output time", "units": "s"},
+                         np.nan, te),
+                Variable("state", ("state",), (len(states),), f"<U{max(map(len, states))}", (len(states),), {}, None,
+                         np.array(states)),
+                Variable("input", ("input",), (len(inputs),), f"<U{max(map(len, inputs))}", (len(inputs),), {}, None,
+                         np.array(inputs)),
+            ]
+            T = te.size
+            for name, tail, size, what in (("x", ("time", "state"), (T, len(states)), "state"),
+                                           ("u", ("time", "input"), (T, len(inputs)), "input"),
+                                           ("V", ("time",), (T,), "Lyapunov / storage function")):
+                out.append(Variable(name, self.dims + tail, shape + size, "f8", chunks + size,
+                                    {"description": f"{what} at the output times (NaN after a run stopped)", **extra},
+                                    np.nan))
         if Metric.CERTIFICATE in self.metrics:
             gdims = tuple(a.name for a in self.gains)
             out.append(Variable(
@@ -270,6 +289,7 @@ class _Sweep:
             "sample_period": s.sample_period,
             "divergence_bound": s.divergence_bound,
             "output_points": int(s.t_eval.size),
+            "trajectories": s.trajectories,
             "n_runs": self.plan.n_runs,
             "chunk_shape": list(self.plan.chunk_shape),
             "identity": identity["digest"],
@@ -292,6 +312,7 @@ def prepare(
     plant: Any, controller: Any, grid: Sequence[Axis], initial_conditions: InitialConditions,
     metrics: Sequence[Any], *, t_final: float, solver: Solver | None = None, t_eval: ArrayLike | None = None,
     sample_period: float | None = None, divergence_bound: float = 1e6, chunk_runs: int = DEFAULT_CHUNK_RUNS,
+    trajectories: bool = False,
 ) -> _Sweep:
     """Check a sweep's arguments and plan it (see :func:`sweep`); simulates nothing."""
     system_code(plant, controller)
@@ -313,8 +334,10 @@ def prepare(
     metrics_ = parse_metrics(metrics)
     solver = Dopri5() if solver is None else solver
     te = default_t_eval(finite_scalar("t_final", t_final, positive=True), solver) if t_eval is None else t_eval
+    if not isinstance(trajectories, bool):
+        raise ParameterError(f"trajectories must be True or False; got {trajectories!r}")
     settings = RunSettings(float(t_final), solver, np.asarray(te, dtype=np.float64), sample_period,
-                           float(divergence_bound))
+                           float(divergence_bound), trajectories)
     _check_options(plant, controller, settings, initial_conditions, points)
     plan = ChunkPlan(tuple(len(a) for a in grid) + ic_shape, chunk_runs)
     return _Sweep(plant, controller, grid, targets, initial_conditions, points, base, metrics_, settings, plan)
@@ -359,6 +382,7 @@ def sweep(
     sample_period: float | None = None,
     divergence_bound: float = 1e6,
     chunk_runs: int = DEFAULT_CHUNK_RUNS,
+    trajectories: bool = False,
     execution: Execution | None = None,
     new_store: bool = False,
     progress: Callable[[int, int], None] | None = None,
@@ -390,6 +414,9 @@ def sweep(
     chunk_runs : int
         Most runs per chunk; memory is about ``chunk_runs * T * (n + m + 1) * 8`` bytes per chunk
         in flight (``T`` output points), whatever the sweep's size.
+    trajectories : bool
+        Also store ``x``, ``u`` and ``V`` at every output time (dimensions ``time``, ``state``,
+        ``input`` after the sweep's own); the store then grows with the sweep times ``T``.
     execution : InProcess, DaskCluster or LocalDaskCluster
         Default :class:`InProcess`: chunks one after another, each on all local cores.
     new_store : bool
@@ -413,7 +440,7 @@ def sweep(
     t0 = time.perf_counter()
     sw = prepare(plant, controller, grid, initial_conditions, metrics, t_final=t_final, solver=solver,
                  t_eval=t_eval, sample_period=sample_period, divergence_bound=divergence_bound,
-                 chunk_runs=chunk_runs)
+                 chunk_runs=chunk_runs, trajectories=trajectories)
     execution = InProcess() if execution is None else execution
     identity = sw.identity()
     path = Path(out)

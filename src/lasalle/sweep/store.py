@@ -211,11 +211,12 @@ class SweepStore:
         OSError
             If a chunk file cannot be written or is missing after the write.
         """
-        key = ".".join(str(int(b)) for b in block) if block else "0"
         for name, v in values.items():
             self._array(name)[region] = v
         for name in values:
-            f = self.path / name / key
+            # arrays with trailing per-run axes (time, state) hold them in one chunk: index 0
+            idx = [int(b) for b in block] + [0] * (self._array(name).ndim - len(block))
+            f = self.path / name / (".".join(map(str, idx)) if idx else "0")
             if not f.exists():
                 raise OSError(f"chunk {chunk}: Zarr wrote no file {f} for {name} (expected one per chunk)")
             _fsync_file(f)
