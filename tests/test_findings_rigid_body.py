@@ -173,7 +173,8 @@ def test_body_attitude_under_the_report_loop(result):
     rho0 = np.array(SETTINGS.rho0)
     n = np.linalg.norm(rho0)
     starts = {"mrp": Rotation.from_mrp(rho0),
-              "gibbs": Rotation.from_rotvec(rho0 / n * 2.0 * np.arctan(n))}
+              "gibbs": Rotation.from_rotvec(rho0 / n * 2.0 * np.arctan(n)),
+              "rotvec": Rotation.from_rotvec(rho0)}
 
     def rhs(t, y):
         x, q = y[:6], y[6:]
@@ -193,6 +194,8 @@ def test_body_attitude_under_the_report_loop(result):
             # the loop's own rho has settled, the body has not
             assert np.linalg.norm(sol.y[:3, -1]) < 1e-6 * n
             assert np.degrees(end.magnitude()) > 0.5 * np.degrees(r0.magnitude())
+        if k == "rotvec":  # to first order rho is the rotation vector: the body nearly reaches the target
+            assert np.degrees(end.magnitude()) < 0.05 * np.degrees(r0.magnitude())
     assert result.values["closed_loop_gibbs_residual"] < 1e-8
 
 

@@ -464,10 +464,11 @@ def _overshoot(s: Settings, tr) -> float:
 def body_attitude_run(s: Settings) -> dict[str, NDArray[np.float64]]:
     """The report's closed loop (its kinematics and law) with the body's real attitude beside it.
 
-    State ``[rho, omega, R_mrp, R_gibbs, R_2]``: the closed loop from ``RigidBody.dynamics`` and
-    ``PassivityAttitude.u`` (the formulas the simulator compiles), ``R_mrp`` and ``R_gibbs``
-    the body's attitude ``R_dot = R [omega]x`` started from ``rho(0)`` read as MRP (as the
-    report names it) and as a Gibbs vector, and ``R_2`` driven by ``2 omega`` from the Gibbs
+    State ``[rho, omega, R_mrp, R_gibbs, R_2, R_rotvec]``: the closed loop from
+    ``RigidBody.dynamics`` and ``PassivityAttitude.u`` (the formulas the simulator compiles);
+    ``R_mrp``, ``R_gibbs`` and ``R_rotvec`` the body's attitude ``R_dot = R [omega]x`` started
+    from ``rho(0)`` read as MRP (as the report names it), as a Gibbs vector and as a rotation
+    vector (what ``rho`` is to first order); ``R_2`` driven by ``2 omega`` from the Gibbs
     reading (whose Gibbs vector the report's ``rho`` should equal).  SciPy DOP853 at
     ``rtol = kinematics_rtol``, ``atol = 1e-3 kinematics_rtol``.
 
@@ -475,7 +476,7 @@ def body_attitude_run(s: Settings) -> dict[str, NDArray[np.float64]]:
     -------
     dict
         ``t (T,)`` [s], ``rho (T, 3)`` [-], ``omega (T, 3)`` [rad/s] and ``R_mrp``, ``R_gibbs``,
-        ``R_2`` ``(T, 3, 3)``.
+        ``R_2``, ``R_rotvec`` ``(T, 3, 3)``.
     """
     from scipy.integrate import solve_ivp
 
@@ -486,21 +487,25 @@ def body_attitude_run(s: Settings) -> dict[str, NDArray[np.float64]]:
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
         x = y[:6]
         W = skew(x[3:])
-        R = y[6:].reshape(3, 3, 3)
-        dR = np.stack([R[0] @ W, R[1] @ W, R[2] @ (2.0 * W)])
+        R = y[6:].reshape(4, 3, 3)
+        dR = np.stack([R[0] @ W, R[1] @ W, R[2] @ (2.0 * W), R[3] @ W])
         return np.concatenate([plant.dynamics(x, ctrl.u(plant, x)), dR.ravel()])
 
+    from scipy.spatial.transform import Rotation
+
     Rg = Gibbs().to_rotation_matrix(rho0)
+    Rv = Rotation.from_rotvec(rho0).as_matrix()
     y0 = np.concatenate([rho0, np.asarray(s.omega0, dtype=np.float64), MRP().to_rotation_matrix(rho0).ravel(),
-                         Rg.ravel(), Rg.ravel()])
+                         Rg.ravel(), Rg.ravel(), Rv.ravel()])
     t = np.linspace(0.0, s.body_horizon, s.body_points)
     sol = solve_ivp(rhs, (0.0, s.body_horizon), y0, method="DOP853", t_eval=t, rtol=s.kinematics_rtol,
                     atol=1e-3 * s.kinematics_rtol)
     if sol.status != 0:
         raise LasalleError(f"the closed loop with the body's attitude failed: {sol.message}")
     y = sol.y.T
-    R = y[:, 6:].reshape(-1, 3, 3, 3)
-    return {"t": t, "rho": y[:, :3], "omega": y[:, 3:6], "R_mrp": R[:, 0], "R_gibbs": R[:, 1], "R_2": R[:, 2]}
+    R = y[:, 6:].reshape(-1, 4, 3, 3)
+    return {"t": t, "rho": y[:, :3], "omega": y[:, 3:6], "R_mrp": R[:, 0], "R_gibbs": R[:, 1], "R_2": R[:, 2],
+            "R_rotvec": R[:, 3]}
 
 
 def rotation_angle(R: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -520,6 +525,8 @@ def _body_figure(s: Settings, run: Mapping[str, NDArray[np.float64]]) -> Evidenc
         "true_angle_deg_gibbs_reading": np.degrees(rotation_angle(run["R_gibbs"])),
         "angle_deg_rho_read_as_mrp": np.degrees(4.0 * np.arctan(nr)),
         "angle_deg_rho_read_as_gibbs": np.degrees(2.0 * np.arctan(nr)),
+        "true_angle_deg_rotvec_reading": np.degrees(rotation_angle(run["R_rotvec"])),
+        "angle_deg_rho_read_as_rotvec": np.degrees(nr),
     }
     fig, ax = _new_figure(1, 1, 8.0, 4.6)
     a = ax[0, 0]
@@ -527,6 +534,9 @@ def _body_figure(s: Settings, run: Mapping[str, NDArray[np.float64]]) -> Evidenc
     a.plot(t, series["angle_deg_rho_read_as_mrp"], "--", color="C0", label="what rho(t) says, read as MRP")
     a.plot(t, series["true_angle_deg_gibbs_reading"], "-", color="C1", label="body, rho(0) read as Gibbs")
     a.plot(t, series["angle_deg_rho_read_as_gibbs"], "--", color="C1", label="what rho(t) says, read as Gibbs")
+    a.plot(t, series["true_angle_deg_rotvec_reading"], "-", color="C2", label="body, rho(0) read as rotation vector")
+    a.plot(t, series["angle_deg_rho_read_as_rotvec"], "--", color="C2",
+           label="what rho(t) says, read as rotation vector")
     a.set_xlabel("time t [s]")
     a.set_ylabel("rotation angle from the target [deg]")
     a.set_title("The report's closed loop: the body's attitude beside what rho says")
@@ -537,8 +547,8 @@ def _body_figure(s: Settings, run: Mapping[str, NDArray[np.float64]]) -> Evidenc
         figure=fig, series=series,
         caption=(f"Report kinematics and law, k1 = {s.k1:g} N m, k2 = {s.k2:g} N m, rho(0) = {s.rho0}, omega(0) = "
                  f"{s.omega0} rad/s. Solid: rotation angle [deg] of the body's attitude R_dot = R [omega(t)]x "
-                 f"integrated beside the loop from rho(0) read as MRP or as Gibbs vector; dashed: the angle "
-                 f"rho(t) stands for under that reading (4 atan|rho|, 2 atan|rho|). SciPy DOP853, rtol = "
+                 f"integrated beside the loop from rho(0) read as MRP, Gibbs vector or rotation vector; dashed: the "
+                 f"angle rho(t) stands for under that reading (4 atan|rho|, 2 atan|rho|, |rho|). SciPy DOP853, rtol = "
                  f"{s.kinematics_rtol:g}."),
     )
 
@@ -965,7 +975,7 @@ def _compute(s: Settings, progress: Progress, values: dict[str, Any], claims: li
     values["closed_loop_gibbs_residual"] = float(
         np.max(np.linalg.norm(run["rho"] - g2, axis=-1)) / np.max(np.linalg.norm(run["rho"], axis=-1))
     )
-    angles = {k: np.degrees(rotation_angle(run[f"R_{k}"])) for k in ("mrp", "gibbs")}
+    angles = {k: np.degrees(rotation_angle(run[f"R_{k}"])) for k in ("mrp", "gibbs", "rotvec")}
     values["true_attitude_error_deg"] = {
         f"{k}_reading": {"initial": float(a[0]), "final": float(a[-1]), "at_s": s.body_horizon}
         for k, a in angles.items()
@@ -983,7 +993,8 @@ def _compute(s: Settings, progress: Progress, values: dict[str, Any], claims: li
             f"whose attitude follows R_dot = R [omega]x with the same omega(t), goes from "
             f"{ta['mrp_reading']['initial']:.3g} deg to {ta['mrp_reading']['final']:.3g} deg off the target with rho(0) "
             f"read as MRP (from {ta['gibbs_reading']['initial']:.3g} to {ta['gibbs_reading']['final']:.3g} deg read as "
-            f"Gibbs); the body's MRP ends at |sigma| = {values['true_attitude_final_mrp_norm']:.3g} (|rho(0)| = "
+            f"Gibbs, from {ta['rotvec_reading']['initial']:.3g} to {ta['rotvec_reading']['final']:.3g} deg read as a "
+            f"rotation vector); the body's MRP ends at |sigma| = {values['true_attitude_final_mrp_norm']:.3g} (|rho(0)| = "
             f"{np.linalg.norm(s.rho0):.3g}). On this run rho(t) "
             + ("equals" if values["closed_loop_gibbs_residual"] < s.match_tolerance else "does not equal")
             + f" the Gibbs vector of an attitude turning at 2 omega (relative residual "
