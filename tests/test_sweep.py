@@ -28,7 +28,15 @@ import lasalle as L
 from lasalle import metrics as M
 from lasalle.errors import IncompatibleSystemError, ParameterError, ShapeError
 from lasalle.sweep import (
-    VERDICT_CODES, Axis, ChunkPlan, ICGrid, ICPoints, ICRandom, SweepInterrupted, SweepMismatchError, gain_axes,
+    VERDICT_CODES,
+    Axis,
+    ChunkPlan,
+    ICGrid,
+    ICPoints,
+    ICRandom,
+    SweepInterrupted,
+    SweepMismatchError,
+    gain_axes,
     sweep,
 )
 from lasalle.sweep.grid import apply_gains, resolve_gain_axes
@@ -164,7 +172,7 @@ def test_chunk_plan_covers_every_run_once(shape, chunk_runs):
 # ---------------------------------------------------------------------------------------------
 GRID = [Axis.linear("k1", 0.5, 3.0, 3), Axis.log("Kp", 2.0, 50.0, 2)]
 ICS = ICGrid((Axis.linear("q1", -2.0, 2.0, 3), Axis.linear("q2", -1.0, 1.0, 2)), base=np.array([0, 0, 0.0, 0.0]))
-KW = dict(t_final=T_FINAL, solver=SOLVER, t_eval=T_EVAL, chunk_runs=4)
+KW = {"t_final": T_FINAL, "solver": SOLVER, "t_eval": T_EVAL, "chunk_runs": 4}
 METRICS = ["settling_time", "overshoot", "peak_u", "chattering", "final_error", "input_energy"]
 FUNCS = {"settling_time": M.settling_time, "overshoot": M.overshoot, "peak_u": M.peak_input,
          "chattering": M.chattering_index, "final_error": M.final_error, "input_energy": M.input_energy}

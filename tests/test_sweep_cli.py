@@ -17,12 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from _cli import run
 
 import lasalle as L
 from lasalle.cli_sweep import BASE_STATES, EXIT_INTERRUPTED
 from lasalle.sweep import Axis, ChunkPlan, ICGrid, sweep
-
-from _cli import run
 
 METRICS = "settling_time,overshoot,peak_u,chattering"
 

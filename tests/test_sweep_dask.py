@@ -34,7 +34,7 @@ distributed = pytest.importorskip("distributed")
 ARM, CTRL = L.TwoLinkArm(), L.PassivityArm()
 GRID = [Axis.linear("k1", 0.5, 3.0, 3), Axis.log("Kp", 2.0, 50.0, 3)]
 ICS = ICGrid((Axis.linear("q1", -3.0, 3.0, 6), Axis.linear("q2", -3.0, 3.0, 6)))
-KW = dict(t_final=8.0, solver=L.Dopri5(rtol=1e-6, atol=1e-9), chunk_runs=36)  # 9 chunks of 36 runs
+KW = {"t_final": 8.0, "solver": L.Dopri5(rtol=1e-6, atol=1e-9), "chunk_runs": 36}  # 9 chunks of 36 runs
 METRICS = ["settling_time", "overshoot", "peak_u", "chattering", "final_error"]
 
 

@@ -8,7 +8,7 @@ import hashlib
 import json
 import math
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,7 +27,14 @@ from ..sim.solvers import Dopri5, Solver
 from .chunk import ChunkTask, RunSettings
 from .execute import Execution, InProcess, open_executor
 from .grid import (
-    Axis, GainTarget, ICGrid, ICPoints, ICRandom, InitialConditions, apply_gains, resolve_gain_axes,
+    Axis,
+    GainTarget,
+    ICGrid,
+    ICPoints,
+    ICRandom,
+    InitialConditions,
+    apply_gains,
+    resolve_gain_axes,
 )
 from .metrics import DESCRIPTIONS, VERDICT_CODES, Metric, certificate_code, parse_metrics
 from .plan import ChunkPlan
