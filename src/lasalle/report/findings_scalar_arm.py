@@ -146,6 +146,7 @@ class Derivation:
     narrative_term: str  #: the report's last line's second term, in z
     narrative_term_holds: bool
     dropped_factor: str  #: V1_dot + dq^2 over the narrative's term
+    narrative_equation_holds: bool  #: the report's last V1_dot line equals V1_dot for every tau
     intended_tau: str  #: tau solved from the report's own condition
     intended_V1_dot: str
     intended_V1_dot_holds: bool
@@ -212,6 +213,7 @@ def derive() -> Derivation:
         narrative_term=show(z / M),
         narrative_term_holds=same(narrative, (z / M).xreplace(subs)),
         dropped_factor=str(sp.expand(sp.simplify((general_closed + dq**2) / (z / M)))),
+        narrative_equation_holds=same(v_dot(tau), -dq**2 + narrative),
         intended_tau=show(intended_tau),
         intended_V1_dot=show(intended_closed),
         intended_V1_dot_holds=same(v_dot(intended_tau.xreplace(subs)), intended_closed.xreplace(subs)),
@@ -366,6 +368,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["report_narrative_second_term"] = d.narrative_term
     v["report_narrative_second_term_verified"] = d.narrative_term_holds
     v["report_narrative_dropped_factor"] = d.dropped_factor
+    v["report_narrative_V1_dot_correct"] = d.narrative_equation_holds
     v["report_intended_tau"] = d.intended_tau
     v["report_intended_V1_dot"] = d.intended_V1_dot
     v["report_intended_V1_dot_verified"] = d.intended_V1_dot_holds
@@ -515,7 +518,8 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             f"lasalle.verify: printed law {v['report_law_verdict']}, Lyapunov-derived law (k = {s.k:g}) "
             f"{v['lyapunov_law_verdict']}. SymPy, in z = xi - k0: printed law V1_dot = {v['V1_dot_report_law']} "
             f"(identity {'verified' if v['V1_dot_report_law_verified'] else 'NOT verified'}); at (q_r - 1, 0, 2) "
-            f"V1_dot = {v['positive_state_V1_dot_closed_form']} = {v['positive_state_V1_dot']:.4g} > 0"
+            f"V1_dot = {v['positive_state_V1_dot_closed_form']} = {v['positive_state_V1_dot']:.4g} "
+            f"{'>' if v['positive_state_V1_dot'] > 0 else '<='} 0"
             + (f"; search: V1_dot = {cx['V1_dot']:.4g} at {cx['x']}" if cx else "")
         ),
         holds=v["report_law_verdict"] == "proven",
@@ -532,7 +536,7 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             f"from it by {v['printed_minus_intended_tau']}, zero only where m(q) = 1 (m(q) spans "
             f"[{v['m_range'][0]:.4g}, {v['m_range'][1]:.4g}] kg m^2)"
         ),
-        holds=False,
+        holds=bool(v["report_narrative_V1_dot_correct"]),
         evidence=("scalar_arm_V1_dot_sign_map",),
     ))
     steps = v["settling_steps_at_report_dt"]
@@ -564,9 +568,10 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             f"[{v['xi_range'][Ly][0]:.3g}, {v['xi_range'][Ly][1]:.3g}] N m; the report's intended law's tau spans "
             f"[{v['intended_law_tau_range'][0]:.3g}, {v['intended_law_tau_range'][1]:.3g}] {v['tau_unit']} (SciPy "
             f"DOP853 over {s.long_t_final:g} s). The printed law's tau is "
-            f"{'inside' if inside else 'outside'} the stated interval, but it is not in N m"
+            f"{'inside' if inside else 'outside'} the stated interval"
+            + ("" if v["tau_unit"] == "N m" else ", but it is not in N m")
         ),
-        holds=None,
+        holds=inside if v["tau_unit"] == "N m" else None,
         evidence=("scalar_arm_tau",),
     ))
     c.append(Claim(

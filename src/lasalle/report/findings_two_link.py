@@ -44,7 +44,7 @@ from .._validate import finite_scalar
 from ..controllers import PassivityArm
 from ..errors import ParameterError, ShapeError
 from ..metrics import chattering_index, error_signal, overshoot, settling_time
-from ..plants import TwoLinkArm
+from ..plants import ScalarArm, TwoLinkArm
 from ..sim import Dopri5, Euler, Status, Trajectory, simulate
 from ._finding import Claim, Evidence, FindingResult, Progress, no_progress
 
@@ -169,6 +169,9 @@ def _semi_implicit(plant, controller, x0, dt, n_steps, n_pos, bound):
     """
     B, n = x0.shape
     m = plant.n_inputs
+    # TwoLinkArm (q, dq) and ScalarArm (q, dq, xi): the positions' derivative is the next
+    # n_pos states, so the second evaluation of f is skipped (same result, fewer operations)
+    rates_are_velocities = isinstance(plant, (TwoLinkArm, ScalarArm)) and 2 * n_pos <= n
     n_steps = np.broadcast_to(np.asarray(n_steps, dtype=np.int64), (B,))
     N = int(n_steps.max())
     X = np.full((B, N + 1, n), np.nan)
@@ -189,8 +192,11 @@ def _semi_implicit(plant, controller, x0, dt, n_steps, n_pos, bound):
             f = np.asarray(plant.dynamics(x, u), dtype=np.float64)
             new = x.copy()
             new[:, n_pos:] = x[:, n_pos:] + h * f[:, n_pos:]
-            mixed = np.concatenate([x[:, :n_pos], new[:, n_pos:]], axis=1)
-            new[:, :n_pos] = x[:, :n_pos] + h * np.asarray(plant.dynamics(mixed, u), dtype=np.float64)[:, :n_pos]
+            if rates_are_velocities:  # the arms: d(positions)/dt is the new rates themselves
+                new[:, :n_pos] = x[:, :n_pos] + h * new[:, n_pos:2 * n_pos]
+            else:
+                mixed = np.concatenate([x[:, :n_pos], new[:, n_pos:]], axis=1)
+                new[:, :n_pos] = x[:, :n_pos] + h * np.asarray(plant.dynamics(mixed, u), dtype=np.float64)[:, :n_pos]
             bad = live & ~np.all(np.isfinite(new) & (np.abs(new) <= bound), axis=1)
             if bad.any():
                 status[bad] = int(Status.DIVERGED)
@@ -903,18 +909,22 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
     steps = v["settling_steps_at_report_dt"]
     u1, u2 = v["u_final"]
     g1, g2 = v["g_at_q_ref"]
+    # "approximately 20": within a factor 2 either way, read as loop steps or as seconds
+    steps_fit = steps is not None and 20 / 2 <= steps <= 20 * 2
+    seconds_fit = bool(np.isfinite(ts) and 20 / 2 <= ts <= 20 * 2)
     c = []
     c.append(Claim(
         section=SECTION,
         report="\"the state q converges to q_r in approximately 20 iterations\" (q0 = [1, 2], k1 = 1)",
         measured=(
-            f"2 % settling time {ts:.3g} s ({tol}); at the inferred step dt = {h:.4g} s that is "
-            f"{steps:.0f} loop steps, not 20; 20 would need dt = {ts / 20:.3g} s, above every critical step "
-            f"(explicit {h_exp[kn]:.3g} s, semi-implicit {h_semi[kn]:.3g} s). Read as seconds, 20 vs {ts:.3g} s. "
-            "The report does not say what an iteration is"
+            f"2 % settling time {ts:.3g} s ({tol}); at the inferred step dt = {h:.4g} s that is {steps:.0f} loop "
+            f"steps ({'about' if steps_fit else 'not'} 20); 20 steps would need dt = {ts / 20:.3g} s, "
+            f"{'above' if ts / 20 > max(h_exp[kn], h_semi[kn]) else 'within'} both critical steps at k1 = {kn:g} "
+            f"(explicit {h_exp[kn]:.3g} s, semi-implicit {h_semi[kn]:.3g} s). Read as seconds: 20 vs {ts:.3g} s "
+            f"({'within' if seconds_fit else 'outside'} a factor 2). The report does not say what an iteration is"
         ),
-        holds=None,
-        evidence=("two_link_torque_convergence",),
+        holds=True if steps_fit else (None if seconds_fit else False),
+        evidence=("two_link_initial_states",),
     ))
     ok1, ok2 = _round_to_report(u1, 20.0), _round_to_report(u2, 5.0)
     c.append(Claim(
@@ -942,10 +952,11 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
             f"{h_semi[kc]:.4g} s, where a multiplier leaves the unit circle at -1); at dt = {h:.4g} s it "
             f"{semi_beh[_key(kc)]}; explicit Euler at that step: {exp_beh[_key(kc)]}; a digital controller at "
             f"period {h:.4g} s (ZOH, accurate plant): {ver_dig[kc].behaviour.value} "
-            f"(linear spectral radius {v['digital_linear_spectral_radius'][_key(kc)]:.3g}). The chattering is the "
-            "integrator's, not the controller's"
+            f"(linear spectral radius {v['digital_linear_spectral_radius'][_key(kc)]:.3g})"
+            + (". The chattering is the integrator's, not the controller's"
+               if not v["chattering_in_accurate_k1_2"] and semi_beh[_key(kc)] == Behaviour.CHATTERS.value else "")
         ),
-        holds=False,
+        holds=bool(v["chattering_in_accurate_k1_2"]),
         evidence=("two_link_euler_step_sweep", "two_link_euler_multipliers", "two_link_k1_2_integrations"),
     ))
     slower = acc_m[kl][0] > acc_m[kn][0]
