@@ -97,7 +97,7 @@ def test_build_writes_the_page_findings_figures_and_data(stand_ins, tmp_path):
         for f in (f"figures/{s.name}.png", f"figures/{s.name}.svg", f"data/{s.name}.csv", f"data/{s.name}_metrics.csv"):
             assert (out / f).is_file(), f
     for section in ("two_link", "scalar_arm", "rigid_body"):
-        assert (out / f"figures/{section}_evidence.png").is_file()
+        assert (out / f"figures/finding_{section}_evidence.png").is_file()
     assert (out / "report.pdf").read_bytes()[:5] == b"%PDF-"
     findings = json.loads((out / "findings.json").read_text())
     assert findings["two_link"] == {"report_euler_dt": 0.01, "n": 3}
@@ -126,7 +126,7 @@ def test_second_run_is_up_to_date_and_a_change_rebuilds_without_stale_files(stan
     assert not B.check_manifest(out, changed.inputs_hash)
     # files of an earlier build that the new one does not write are removed; others' files stay
     (out / "figures" / "mine.txt").write_text("not lasalle's")
-    stale = out / "figures" / "two_link_evidence.png"
+    stale = out / "figures" / "finding_two_link_evidence.png"
     assert stale.exists()
     mods = dict(stand_ins)
     mods["findings_two_link"] = _stand_in("two_link", {"report_euler_dt": 0.01})

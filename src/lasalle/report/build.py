@@ -367,6 +367,11 @@ def build_report(
                           progress=lambda msg, _n=name: on_step(f"{_n.removeprefix('findings_')}: {msg}", 0))
         results.append(res)
         on_step(f"finding {name} done", 1)
+    evidence: list[Evidence] = [e for r in results for e in r.evidence]
+    names = [e.name for e in evidence]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise LasalleError(f"evidence names must be unique over the findings; repeated: {dup}")
     findings = _findings_json(results, record, digest)
     check_json_values(findings)
     report_dt = float(findings["two_link"]["report_euler_dt"])
@@ -392,16 +397,12 @@ def build_report(
         drawn[spec.name] = fig
         on_step(f"figure {spec.name} done", 1)
 
-    evidence: list[Evidence] = [e for r in results for e in r.evidence]
-    names = [e.name for e in evidence] + [f.runs.spec.name for f in figs]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise LasalleError(f"figure names must be unique over the report; repeated: {dup}")
     on_step("evidence figures", 0)
     for e in evidence:
-        put(f"figures/{e.name}.png", _figure_bytes(e.figure, "png"))
-        put(f"figures/{e.name}.svg", _figure_bytes(e.figure, "svg"))
-        put(f"data/{e.name}.csv", _csv_bytes(e.series))
+        stem = evidence_stem(e.name)
+        put(f"figures/{stem}.png", _figure_bytes(e.figure, "png"))
+        put(f"figures/{stem}.svg", _figure_bytes(e.figure, "svg"))
+        put(f"data/{stem}.csv", _csv_bytes(e.series))
     on_step("evidence figures done", 1)
 
     put("findings.json", (json.dumps(findings, indent=2, allow_nan=False) + "\n").encode())
@@ -421,6 +422,16 @@ def build_report(
                         files=tuple(written.values()), seconds=time.perf_counter() - t0, figures=tuple(figs))
 
 
+#: Evidence figures are written as ``figures/finding_<name>.png`` (and ``data/finding_<name>.csv``),
+#: apart from the report's own figures, whose names they may repeat.
+EVIDENCE_PREFIX = "finding_"
+
+
+def evidence_stem(name: str) -> str:
+    """File stem of the evidence figure ``name``."""
+    return EVIDENCE_PREFIX + name
+
+
 def n_steps(settings: ReportSettings | None = None) -> int:
     """Total ``advance`` of :func:`build_report`'s ``on_step`` calls under ``settings``."""
     settings = ReportSettings() if settings is None else settings
@@ -434,11 +445,18 @@ def _findings_json(results: Sequence[FindingResult], record: Mapping[str, Any], 
         if clash:
             raise LasalleError(f"findings.{r.section}: keys computed twice: {sorted(clash)}")
         out[r.section].update(_plain(dict(r.values)))
-    out["claims"] = [
-        {"section": c.section, "report": c.report, "measured": c.measured, "holds": c.holds,
-         "evidence": list(c.evidence)}
-        for r in results for c in r.claims
-    ]
+    out["claims"] = []
+    figures = {s.name for s in report_figures()}
+    for r in results:
+        own = {e.name for e in r.evidence}
+        for c in r.claims:
+            unknown = [n for n in c.evidence if n not in own and n not in figures]
+            if unknown:
+                raise LasalleError(f"findings.{r.section}: a claim names evidence {unknown} that is neither one of "
+                                   f"its figures {sorted(own)} nor a report figure")
+            out["claims"].append({"section": c.section, "report": c.report, "measured": c.measured,
+                                  "holds": c.holds,
+                                  "evidence": [evidence_stem(n) if n in own else n for n in c.evidence]})
     out["meta"] = {"inputs_hash": digest, "lasalle": record["lasalle"], "libraries": record["libraries"],
                    "settings": record["settings"]}
     return out

@@ -20,6 +20,7 @@ from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
 from ._finding import FindingResult
+from .build import evidence_stem
 from .figures import input_units
 
 SECTIONS = (
@@ -113,7 +114,8 @@ def render_page(
         f"<style>{_CSS}</style></head><body>",
         "<h1>The SC602 simulations report, reproduced and audited</h1>",
         "<p>Every figure of the course report (S. Khan, <i>SC602 Simulations Report</i>) rebuilt twice: "
-        "<b>as in the report</b> (its equations, forward Euler at the step inferred from its statements) and "
+        "<b>as in the report</b> (its equations, integrated by the loop it prints - semi-implicit Euler - at the "
+        "step inferred from its statements) and "
         "<b>accurate</b> (adaptive Dopri5 at a tight tolerance), with the corrected equations dashed where the "
         "mathematics disagrees with the report. Each claim of the report stands beside what lasalle measured.</p>",
         f"<p class='small'>lasalle {_e(meta['lasalle'])}; inputs hash <code>{_e(meta['inputs_hash'][:16])}</code>; "
@@ -141,7 +143,7 @@ def render_page(
                              f"<div class='measured'>{_verdict(c.holds)}: {_e(c.measured)}</div>")
             for ev in r.evidence:
                 parts.append(f"<h4>{_e(ev.title)}</h4><p class='small'>{_e(ev.caption)}</p>")
-                parts.append(_img(out_files, ev.name, ev.title))
+                parts.append(_img(out_files, evidence_stem(ev.name), ev.title))
         parts.append(f"<h4><code>findings.json</code> &rarr; <code>{section}</code></h4>")
         parts.append(_value_table(findings[section]))
     parts.append("<p class='small'>Library versions: "
