@@ -439,5 +439,6 @@ def test_serve_binds_localhost_and_no_open_never_opens(monkeypatch):
     monkeypatch.setattr(webbrowser, "get", lambda *a, **k: object())  # a browser is at hand
     r = run("serve", "--no-open", "--port", "8123")
     assert r.exit_code == 0, r.output
-    assert calls == [{"host": "127.0.0.1", "port": 8123, "log_level": "warning"}] and opened == []
+    assert calls == [{"host": "127.0.0.1", "port": 8123, "log_level": "warning", "timeout_keep_alive": 30}]
+    assert opened == []
     assert "http://127.0.0.1:8123/" in r.output

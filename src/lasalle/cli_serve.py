@@ -10,6 +10,7 @@ page opens in a browser when one is at hand and ``--no-open`` is not given.
 
 from __future__ import annotations
 
+import sys
 import threading
 import webbrowser
 from typing import Annotated, Any
@@ -18,6 +19,14 @@ import typer
 
 #: Default port of ``lasalle serve``.
 DEFAULT_PORT = 8000
+
+#: Seconds an idle HTTP connection stays open.
+KEEP_ALIVE_S = 30
+
+#: The interpreter's thread switch interval in the server process [s] (Python's default is
+#: 5 ms): the event loop waits at most this long for the GIL while a worker thread turns a
+#: result into JSON, so that a busy server still answers 429 and /api/health promptly.
+SWITCH_INTERVAL_S = 0.0005
 
 
 def _browser_at_hand() -> bool:
@@ -51,7 +60,10 @@ def serve(
     if not no_open and _browser_at_hand():
         # Open once the server is listening: uvicorn binds within a moment of run().
         threading.Timer(1.0, webbrowser.open, args=(url,)).start()
-    uvicorn.run(create_app(), host=host, port=port, log_level="warning")
+    # Keep idle connections longer than clients do (httpx 5 s, browsers longer still retry), so
+    # that the server never closes a connection just as a client sends on it.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    uvicorn.run(create_app(), host=host, port=port, log_level="warning", timeout_keep_alive=KEEP_ALIVE_S)
 
 
 def register(app: Any) -> None:

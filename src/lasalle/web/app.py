@@ -36,7 +36,7 @@ from typing import Any, TypeVar
 import numpy as np
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -57,6 +57,9 @@ STATIC = Path(__file__).parent / "static"
 #: ``lasalle.simulate`` argument names -> request fields, for its errors.
 _SIMULATE_FIELDS = {"t_final": "t_final", "dt": "dt", "sample_period": "sample_period", "t_eval": "t_step",
                     "x0": "params"}
+
+#: The routes that need a simulation slot.
+_SIMULATION_PATHS = frozenset({"/api/simulate", "/api/sweep"})
 
 _ERRORS: dict[int | str, dict[str, Any]] = {
     400: {"model": M.ErrorResponse, "description": "a body that cannot be read (not UTF-8, not a form of JSON)"},
@@ -130,6 +133,21 @@ class Pool:
         """Slots taken now."""
         return self.slots - self._sem._value  # type: ignore[attr-defined]
 
+    @property
+    def full(self) -> bool:
+        """Every slot is taken."""
+        return self.busy >= self.slots
+
+    def check(self) -> None:
+        """Raise :class:`Busy` now if every slot is taken (before a request does any work).
+
+        Raises
+        ------
+        Busy
+        """
+        if self.full:
+            raise Busy(f"all {self.slots} {self.name.removeprefix('lasalle-')} slots are busy; retry in a moment")
+
     async def run(self, fn: Callable[[], T], timeout: float, what: str) -> T:
         """``fn()`` in a worker thread; its result, or its exception.
 
@@ -181,8 +199,8 @@ class ServerState:
 
     def __init__(self, limits: Limits, warm: bool) -> None:
         self.limits = limits
-        self.sim_pool = Pool(limits.concurrent_simulations, "lasalle-sim")
-        self.verify_pool = Pool(limits.concurrent_verifications, "lasalle-verify")
+        self.sim_pool = Pool(limits.concurrent_simulations, "lasalle-simulation")
+        self.verify_pool = Pool(limits.concurrent_verifications, "lasalle-verification")
         self.certificates = LRUCache(limits.verify_cache_size)
         self.warm = warm
         self.ready = threading.Event()
@@ -291,6 +309,15 @@ def simulate_response(s: S.Setup) -> dict[str, Any]:
         "t_end": traj.t_end.tolist(),
         "geometry": None if geometry is None else geometry(traj.plant, traj.x),
     }
+
+
+def _encode(model: type, data: dict[str, Any]) -> bytes:
+    """``data`` checked against ``model`` and encoded as JSON, in the worker thread.
+
+    FastAPI would otherwise validate and encode the response (``(B, T)`` lists of floats) on
+    the event loop, where it delays every other request's answer.
+    """
+    return model.model_validate(data).model_dump_json().encode()
 
 
 def verify_response(system: str, plant: Any, controller: Any) -> dict[str, Any]:
@@ -424,12 +451,21 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
     app.state.lasalle = state
 
     @app.middleware("http")
-    async def body_limit(request: Request, call_next: Any) -> Any:
+    async def body_limit_and_timing(request: Request, call_next: Any) -> Any:
+        """413 for a body over the limit; every answer says how long the app took (Server-Timing)."""
+        t0 = time.perf_counter()
         length = request.headers.get("content-length")
         if length is not None and length.isdigit() and int(length) > limits.max_body_bytes:
-            return _error(413, f"the request body has {length} bytes; the server takes at most "
-                               f"{limits.max_body_bytes}")
-        return await call_next(request)
+            response = _error(413, f"the request body has {length} bytes; the server takes at most "
+                                   f"{limits.max_body_bytes}")
+        elif request.url.path in _SIMULATION_PATHS and state.sim_pool.full:
+            # shed load before reading and validating the body: a busy server answers at once
+            response = _error(429, f"all {state.sim_pool.slots} simulation slots are busy; retry in a moment",
+                              headers={"Retry-After": "1"})
+        else:
+            response = await call_next(request)
+        response.headers["Server-Timing"] = f"app;dur={(time.perf_counter() - t0) * 1e3:.2f}"
+        return response
 
     @app.exception_handler(RequestValidationError)
     async def on_validation(request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -498,8 +534,11 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
     async def api_simulate(req: M.SimulateRequest) -> Any:
         """Simulate one system; every field left out takes the CLI's default."""
         await state.wait_ready()
+        state.sim_pool.check()
         s = S.setup(req, limits)
-        return await state.sim_pool.run(lambda: simulate_response(s), limits.wall_time_s, "simulation")
+        body = await state.sim_pool.run(lambda: _encode(M.SimulateResponse, simulate_response(s)),
+                                        limits.wall_time_s, "simulation")
+        return Response(body, media_type="application/json")
 
     @app.post("/api/verify", response_model=M.VerifyResponse, responses=_ERRORS, tags=["verify"])
     async def api_verify(req: M.VerifyRequest) -> Any:
@@ -515,6 +554,7 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
             state.certificates.put(key, out)
             return out
 
+        state.verify_pool.check()
         out = await state.verify_pool.run(job, limits.verify_wall_time_s, "verification")
         return {**out, "cached": False}
 
@@ -522,8 +562,11 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
     async def api_sweep(req: M.SweepRequest) -> Any:
         """Metrics on a grid over two parameters, one run a cell (the page's gain map)."""
         await state.wait_ready()
+        state.sim_pool.check()
         for axis, where in ((req.x, "x"), (req.y, "y")):
             S.sweep_value(req.params, axis, axis.values[0], where)  # a bad axis is a 422 before any work
-        return await state.sim_pool.run(lambda: sweep_response(req, limits), limits.wall_time_s, "gain map")
+        body = await state.sim_pool.run(lambda: _encode(M.SweepResponse, sweep_response(req, limits)),
+                                        limits.wall_time_s, "gain map")
+        return Response(body, media_type="application/json")
 
     return app
