@@ -35,6 +35,7 @@ from ..errors import ParameterError
 from ..metrics import overshoot, settling_time
 from ..plants import ScalarArm
 from ..sim import Dopri5, Euler, Trajectory, simulate
+from . import cases as C
 from ._finding import Claim, Evidence, FindingResult, Progress, no_progress
 from .findings_two_link import infer_report_dt, report_loop
 
@@ -85,12 +86,12 @@ class Settings:
     p3: float = 0.242
     k: float = 1.0
     q_ref: float = 0.3
-    q0: float = 1.0
+    q0: float = C.SCALAR_ARM_Q0
     extra_q0: tuple[float, ...] = (-0.5, 0.0, 0.6, 1.5)
-    t_final: float = 60.0
+    t_final: float = C.T_FINAL["scalar-arm"]
     long_t_final: float = 600.0
-    rtol: float = 1e-9
-    atol: float = 1e-12
+    rtol: float = C.REPORT_SOLVER.rtol
+    atol: float = C.REPORT_SOLVER.atol
     output_dt: float = 0.01
     report_dt: float | None = None
     report_iterations: int = 100

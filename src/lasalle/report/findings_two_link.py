@@ -46,6 +46,7 @@ from ..errors import ParameterError, ShapeError
 from ..metrics import chattering_index, error_signal, overshoot, settling_time
 from ..plants import ScalarArm, TwoLinkArm
 from ..sim import Dopri5, Euler, Status, Trajectory, simulate
+from . import cases as C
 from ._finding import Claim, Evidence, FindingResult, Progress, no_progress
 
 SECTION = "two_link"
@@ -373,7 +374,8 @@ class Settings:
     extra_q0 : tuple of (2,) tuples
         Further initial angles [rad] for "several initial states converge".
     t_final : float
-        Horizon of every run [s].
+        Horizon of every run [s]: 40 s, longer than ``cases.T_FINAL`` (30 s) so that the
+        ``k1 = 0.5`` runs (accurate 2 % settling 27 s) can settle inside it.
     rtol, atol : float
         Dopri5 tolerances of the accurate runs.
     output_dt : float
@@ -397,11 +399,11 @@ class Settings:
     k1_nominal: float = 1.0
     k1_chatter: float = 2.0
     q_ref: tuple[float, float] = (0.4, 0.0)
-    q0: tuple[float, float] = (1.0, 2.0)
+    q0: tuple[float, float] = C.TWO_LINK_Q0
     extra_q0: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (2.0, -1.5), (0.0, 0.0), (1.5, 3.0))
     t_final: float = 40.0
-    rtol: float = 1e-9
-    atol: float = 1e-12
+    rtol: float = C.REPORT_SOLVER.rtol
+    atol: float = C.REPORT_SOLVER.atol
     output_dt: float = 0.01
     dt_min: float = 0.02
     dt_max: float = 0.12
@@ -875,7 +877,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         _fig_sweep(s, grid, runs, v, h_exp, h_semi),
         _fig_multipliers(s, h, mult_exp, mult_semi, mult_dig),
         _fig_k1_2(s, h, grid_h, acc_h[kc], semi[kc], expl[kc], dig[kc]),
-        _fig_torque(s, nominal, g_ref, semi[s.k1_nominal]),
+        _fig_torque(s, nominal, g_ref),
         _fig_initial_states(s, many, x0s),
     )
     return FindingResult(section=SECTION, values=v, claims=claims, evidence=evidence)
@@ -1152,18 +1154,18 @@ def _fig_k1_2(s, h, grid_h, acc, semi, expl, dig) -> Evidence:
                     figure=fig, series=series, caption=caption)
 
 
-def _fig_torque(s, nominal, g_ref, semi) -> Evidence:
+def _fig_torque(s, nominal, g_ref) -> Evidence:
     fig, (ax,) = _figure(1, height=3.6)
     t = nominal.t
+    u_end = nominal.u[0, -1]
     ax.plot(t, nominal.u[0, :, 0], color="tab:blue", label="u1 accurate")
     ax.plot(t, nominal.u[0, :, 1], color="tab:orange", label="u2 accurate")
-    ax.plot(semi.t, semi.u[0, :, 0], color="tab:blue", lw=0.6, ls="--", label=f"u1 report loop, dt = {semi.solver.dt:.4g} s")
-    ax.plot(semi.t, semi.u[0, :, 1], color="tab:orange", lw=0.6, ls="--", label=f"u2 report loop, dt = {semi.solver.dt:.4g} s")
     ax.axhline(g_ref[0], color="tab:blue", lw=0.8, ls=":", label=f"g1(q_r) = {g_ref[0]:.4g} N m")
     ax.axhline(g_ref[1], color="tab:orange", lw=0.8, ls=":", label=f"g2(q_r) = {g_ref[1]:.4g} N m")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("torque u [N m]")
-    ax.set_title(f"Two-link arm, k1 = {s.k1_nominal:g}: the torque settles to the gravity torque g(q_r)")
+    ax.set_title(f"Two-link arm, k1 = {s.k1_nominal:g}: u({t[-1]:g} s) = [{u_end[0]:.4g}, {u_end[1]:.4g}] N m "
+                 f"against g(q_r)")
     ax.legend(fontsize=7, ncol=2)
     caption = (
         f"u = g(q) - Kp e - k1 tanh(dq), Kp = {s.Kp:g} I N m/rad, k1 = {s.k1_nominal:g} N m, q0 = {list(s.q0)} rad; "
