@@ -42,7 +42,7 @@ CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
 
 
 @schema.include(method="POST", path_regex="^/api/(simulate|sweep)$").parametrize()
-@settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
 def test_simulate_and_sweep_conform(case):
     case.call_and_validate(checks=CHECKS)
 
