@@ -217,7 +217,7 @@ def test_resume_after_interrupt_and_half_written_chunk(grid_store, tmp_path):
     path = tmp_path / "s"
     calls = []
 
-    def stop_after_three(done, total):
+    def stop_after_three(done, total, unit):
         calls.append(done)
         if len(calls) == 4:  # the initial call, then three stored chunks
             raise KeyboardInterrupt
@@ -280,8 +280,10 @@ def test_certificate_once_per_gain_point(tmp_path):
 
     grid = [Axis("k", [0.5, 2.0])]
     sa, bs = L.ScalarArm(), L.BacksteppingScalarArm(law=L.BacksteppingLaw.LYAPUNOV)
+    seen = []
     sweep(sa, bs, grid, ICPoints([[1.0, 0.0, 0.0]]), ["final_error", "certificate"], out=tmp_path / "c",
-          t_final=2.0, t_eval=np.linspace(0, 2.0, 51))
+          t_final=2.0, t_eval=np.linspace(0, 2.0, 51), progress=lambda *a: seen.append(a))
+    assert seen == [(0, 2, "runs"), (2, 2, "runs"), (1, 2, "gain points"), (2, 2, "gain points")]  # one chunk
     ds = xr.open_zarr(tmp_path / "c")
     assert ds.certificate.dims == ("k",) and ds.certificate.dtype == np.int8
     assert dict(ds.certificate.attrs["codes"]) == dict(VERDICT_CODES)

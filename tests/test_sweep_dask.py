@@ -85,7 +85,7 @@ def test_dask_sweep_survives_a_killed_worker_and_equals_in_process(cluster, tmp_
     killed: list[str] = []
     observer = distributed.Client(address, timeout=30)
 
-    def kill_a_busy_worker(done: int, total: int) -> None:
+    def kill_a_busy_worker(done: int, total: int, unit: str) -> None:
         if killed or done < 2 * 36:
             return
         deadline = time.monotonic() + 20

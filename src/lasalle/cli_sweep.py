@@ -238,12 +238,18 @@ def _run_sweep(system: str, plant: Any, controller: Any, *, grid: Sequence[str] 
                TextColumn("{task.fields[rate]}"), TextColumn("left"), TimeRemainingColumn())
     bar = Progress(*columns, console=stderr, transient=False)
     task = bar.add_task(f"sweep {system}", total=plan.n_runs, rate="")
+    tasks: dict[str, Any] = {"runs": task}
 
-    def progress(done: int, total: int) -> None:
+    def progress(done: int, total: int, unit: str) -> None:
         # the bar appears once the store is open (a refused store prints only its error)
         if not first:
             first.append(done)
             bar.start()
+        if unit != "runs":  # the certificates: one lasalle.verify a gain point
+            if unit not in tasks:
+                tasks[unit] = bar.add_task("verify", total=total, rate="")
+            bar.update(tasks[unit], completed=done, rate=f"{unit}")
+            return
         dt = time.perf_counter() - started
         rate = (done - first[0]) / dt if dt > 0 else 0.0
         bar.update(task, completed=done, rate=f"{rate:,.0f} runs/s" if done > first[0] else "")
@@ -265,7 +271,7 @@ def _run_sweep(system: str, plant: Any, controller: Any, *, grid: Sequence[str] 
     console = base._console()
     resumed = f", {res.resumed} resumed from the store" if res.resumed else ""
     console.print(escape(f"wrote {out} ({res.n_runs} runs in {res.n_chunks} chunks: {res.computed} computed{resumed}; "
-                         f"{res.seconds:.1f} s, {res.runs_per_second:,.0f} runs/s)"))
+                         f"{res.seconds:.1f} s in all)"))
     for f in written:
         console.print(escape(f"wrote {f}"))
 

@@ -80,8 +80,10 @@ class SweepResult:
     n_runs, n_chunks : int
     computed, resumed : int
         Chunks computed by this call and chunks found finished in the store.
+    runs_computed : int
+        Runs simulated by this call.
     seconds : float
-        Wall time of this call [s].
+        Wall time of this call [s] (set-up, certificates and store included).
     """
 
     path: Path
@@ -89,13 +91,13 @@ class SweepResult:
     n_chunks: int
     computed: int
     resumed: int
+    runs_computed: int
     seconds: float
 
     @property
     def runs_per_second(self) -> float:
-        """Runs computed by this call per second of wall time."""
-        runs = self.n_runs * self.computed / max(self.n_chunks, 1)
-        return runs / self.seconds if self.seconds > 0 else math.inf
+        """Runs simulated by this call per second of its wall time (0 when none were)."""
+        return self.runs_computed / self.seconds if self.seconds > 0 else 0.0
 
     def open(self) -> Any:
         """The store as an :class:`xarray.Dataset`."""
@@ -392,7 +394,7 @@ def sweep(
     trajectories: bool = False,
     execution: Execution | None = None,
     new_store: bool = False,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> SweepResult:
     """Run ``plant`` under ``controller`` over a gain grid times a set of initial conditions.
 
@@ -428,8 +430,9 @@ def sweep(
         Default :class:`InProcess`: chunks one after another, each on all local cores.
     new_store : bool
         Replace a store of a different sweep at ``out`` instead of refusing.
-    progress : callable(done_runs, total_runs), optional
-        Called after every stored chunk.
+    progress : callable(done, total, unit), optional
+        Called with ``unit = "runs"`` once the store is open and after every stored chunk, and
+        with ``unit = "gain points"`` after every certificate.
 
     Returns
     -------
@@ -458,23 +461,26 @@ def sweep(
     resumed = len(done)
     runs_done = sum(math.prod(plan.region_shape(c)) for c in done)
     if progress is not None:
-        progress(runs_done, plan.n_runs)
+        progress(runs_done, plan.n_runs, "runs")
     blocks = plan.blocks
-    computed = 0
+    computed = runs_computed = 0
     try:
         with open_executor(execution) as ex:
             for chunk, values in ex.run_chunks((sw.task(c) for c in todo), sw.settings, sw.metrics,
                                                key=identity["digest"]):
                 store.write_chunk(chunk, np.unravel_index(chunk, blocks), plan.region(chunk), values)
                 computed += 1
-                runs_done += math.prod(plan.region_shape(chunk))
+                runs = math.prod(plan.region_shape(chunk))
+                runs_done += runs
+                runs_computed += runs
                 if progress is not None:
-                    progress(runs_done, plan.n_runs)
+                    progress(runs_done, plan.n_runs, "runs")
             if Metric.CERTIFICATE in sw.metrics and not store.whole_done("certificate"):
                 n = math.prod(sw.gain_shape)
-                codes = ex.map(certificate_code, [sw.gain_objects(i) for i in range(n)])
+                report = None if progress is None else (lambda k: progress(k, n, "gain points"))
+                codes = ex.map(certificate_code, [sw.gain_objects(i) for i in range(n)], report)
                 store.write_whole("certificate", np.array(codes, dtype=np.int8).reshape(sw.gain_shape))
     except KeyboardInterrupt:
         raise SweepInterrupted(path, resumed + computed, plan.n_chunks) from None
     store.finish({"complete": True}, [v.name for v in sw.variables() if v.dtype.startswith("i") and v.data is None])
-    return SweepResult(path, plan.n_runs, plan.n_chunks, computed, resumed, time.perf_counter() - t0)
+    return SweepResult(path, plan.n_runs, plan.n_chunks, computed, resumed, runs_computed, time.perf_counter() - t0)

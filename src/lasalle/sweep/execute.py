@@ -97,8 +97,15 @@ class _Local:
         for t in tasks:
             yield t.chunk, run_chunk(t, settings, metrics)
 
-    def map(self, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
-        return [fn(*a) for a in args]
+    def map(self, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]],
+            done: Callable[[int], None] | None = None) -> list[Any]:
+        """``[fn(*a) for a in args]``; ``done(k)`` after each of the ``k`` results."""
+        out = []
+        for a in args:
+            out.append(fn(*a))
+            if done is not None:
+                done(len(out))
+        return out
 
 
 class _Dask:
@@ -134,11 +141,22 @@ class _Dask:
             for f in list(pending.futures):
                 f.cancel()
 
-    def map(self, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
+    def map(self, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]],
+            done: Callable[[int], None] | None = None) -> list[Any]:
+        """``fn`` over ``args`` on the cluster, results in order; ``done(k)`` as they arrive."""
+        from distributed import as_completed
+
         if not args:
             return []
         futures = self.client.map(fn, *zip(*args), pure=False)
-        return self.client.gather(futures)
+        try:
+            for k, _ in enumerate(as_completed(futures), start=1):
+                if done is not None:
+                    done(k)
+            return self.client.gather(futures)
+        finally:
+            for f in futures:
+                f.cancel()
 
 
 @contextlib.contextmanager
