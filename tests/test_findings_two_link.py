@@ -101,6 +101,15 @@ def test_semi_implicit_critical_step_matches_closed_form(result):
         bound = min(min((-k1 + math.sqrt(k1 * k1 + 4 * KP * m)) / KP, 2 * m / k1) for m in mu)
         assert result.values["critical_dt_semi_implicit"][f"k1={k1:g}"] == pytest.approx(bound, rel=1e-8)
     np.testing.assert_allclose(result.values["mass_matrix_eigenvalues"], mu, rtol=1e-12)
+    # there one multiplier of the step (built here from the finite-difference Jacobian) is -1
+    J = fd_jacobian(2.0)
+    h = result.values["critical_dt_semi_implicit"]["k1=2"]
+    A21, A22 = J[2:, :2], J[2:, 2:]
+    S = np.block([[np.eye(2) + h * h * A21, h * (np.eye(2) + h * A22)], [h * A21, np.eye(2) + h * A22]])
+    z = np.linalg.eigvals(S)
+    assert np.min(np.abs(z + 1.0)) < 1e-5 and np.max(np.abs(z)) == pytest.approx(1.0, abs=1e-5)
+    assert result.values["semi_implicit_flip_at_critical_dt"]["k1=2"] is True
+    assert result.values["semi_implicit_crossing_multiplier"]["k1=2"] == pytest.approx([-1.0, 0.0], abs=1e-6)
 
 
 def test_chattering_onset_is_the_linear_flip_bound(result):

@@ -347,6 +347,15 @@ def _at(traj: Trajectory, grid: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.stack([np.interp(grid, traj.t, traj.u[0, :, j]) for j in range(traj.u.shape[2])], axis=-1)
 
 
+def _rows(traj: Trajectory, idx: NDArray[np.int64]) -> Trajectory:
+    """``traj`` at the output rows ``idx`` only."""
+    return Trajectory(
+        t=traj.t[idx], x=traj.x[:, idx], u=traj.u[:, idx], V=traj.V[:, idx], status=traj.status, t_end=traj.t_end,
+        n_steps=traj.n_steps, n_rejected=traj.n_rejected, plant=traj.plant, controller=traj.controller,
+        solver=traj.solver, sample_period=traj.sample_period,
+    )
+
+
 def _one_run(traj: Trajectory, b: int) -> Trajectory:
     return Trajectory(
         t=traj.t, x=traj.x[b:b + 1], u=traj.u[b:b + 1], V=traj.V[b:b + 1], status=traj.status[b:b + 1],
@@ -765,6 +774,17 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     }
     v["critical_dt_explicit"] = {_key(k): h_exp[k] for k in ks}
     v["critical_dt_semi_implicit"] = {_key(k): h_semi[k] for k in ks}
+    # how the semi-implicit step loses stability: the multiplier that leaves the unit circle
+    # just above h_c, real and near -1 (a period-two "flip") or complex
+    crossing = {}
+    for k in ks:
+        z = np.linalg.eigvals(semi_implicit_step_matrix(A[k], h_semi[k] * (1 + 1e-9)))
+        zc = z[np.argmax(np.abs(z))]
+        crossing[k] = [float(zc.real), float(zc.imag)]
+    v["semi_implicit_crossing_multiplier"] = {_key(k): crossing[k] for k in ks}
+    v["semi_implicit_flip_at_critical_dt"] = {
+        _key(k): bool(abs(crossing[k][1]) < 1e-6 and abs(crossing[k][0] + 1.0) < 1e-6) for k in ks
+    }
 
     # --- accurate runs ----------------------------------------------------------------------
     progress("two-link: accurate runs (Dopri5)")
@@ -824,10 +844,16 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     semi = {k: report_loop(plant, s.controller(k), s.x0(), s.t_final, h, n_positions=2) for k in ks}
     expl = {k: simulate(plant, s.controller(k), s.x0(), s.t_final, solver=Euler(dt=h), t_eval=grid_h) for k in ks}
     acc_h = {k: simulate(plant, s.controller(k), s.x0(), s.t_final, solver=s.accurate(), t_eval=grid_h) for k in ks}
-    dig = {k: simulate(plant, s.controller(k), s.x0(), s.t_final, solver=s.accurate(), t_eval=grid_h,
-                       sample_period=h, divergence_bound=s.digital_divergence_bound) for k in ks}
+    # the digital runs are sampled at k h (figure) and (k + 1/2) h, where each held value is
+    # seen once (the chattering test; see lasalle.chattering_index)
+    mid_h = grid_h[:-1] + 0.5 * h
+    te_dig = np.sort(np.concatenate([grid_h, mid_h]))
+    at_kh = np.searchsorted(te_dig, grid_h)
+    dig_all = {k: simulate(plant, s.controller(k), s.x0(), s.t_final, solver=s.accurate(), t_eval=te_dig,
+                           sample_period=h, divergence_bound=s.digital_divergence_bound) for k in ks}
+    dig = {k: _rows(dig_all[k], at_kh) for k in ks}
     ver_acc = {k: classify(acc_h[k], 0, grid_h, **kw) for k in ks}
-    ver_dig = {k: classify(dig[k], 0, grid_h, **kw) for k in ks}
+    ver_dig = {k: classify(dig_all[k], 0, mid_h, **kw) for k in ks}
     semi_m = {k: _metrics(semi[k]) for k in ks}
     kc = s.k1_chatter
     v["chattering_in_accurate_k1_2"] = ver_acc[kc].behaviour is Behaviour.CHATTERS
@@ -949,9 +975,12 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
         "increasing the value of the gain k1 increases chattering in our system\"",
         measured=(
             f"accurate run ({tol}): chattering index {ver_acc[kc].index:.3f} on a grid of {h:.4g} s "
-            f"(threshold {s.index_threshold:g}): no chattering. The report's loop (semi-implicit Euler) chatters "
-            f"for dt >= {_fmt(v['euler_chattering_dt'])} s (bisected; linear prediction "
-            f"{h_semi[kc]:.4g} s, where a multiplier leaves the unit circle at -1); at dt = {h:.4g} s it "
+            f"(threshold {s.index_threshold:g}): {ver_acc[kc].behaviour.value}. The report's loop (semi-implicit "
+            f"Euler) chatters for dt >= {_fmt(v['euler_chattering_dt'])} s (bisected; linear prediction "
+            f"{h_semi[kc]:.4g} s, where a multiplier leaves the unit circle at "
+            f"{_complex(v['semi_implicit_crossing_multiplier'][_key(kc)])}"
+            f"{': a period-two oscillation' if v['semi_implicit_flip_at_critical_dt'][_key(kc)] else ''}); "
+            f"at dt = {h:.4g} s it "
             f"{semi_beh[_key(kc)]}; explicit Euler at that step: {exp_beh[_key(kc)]}; a digital controller at "
             f"period {h:.4g} s (ZOH, accurate plant): {ver_dig[kc].behaviour.value} "
             f"(linear spectral radius {v['digital_linear_spectral_radius'][_key(kc)]:.3g})"
@@ -1002,6 +1031,10 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
         evidence=("two_link_euler_step_sweep",),
     ))
     return tuple(c)
+
+
+def _complex(z: list[float]) -> str:
+    return f"{z[0]:.3g}" if abs(z[1]) < 1e-9 else f"{z[0]:.3g} {'+' if z[1] >= 0 else '-'} {abs(z[1]):.3g}i"
 
 
 def _fmt(x: float | None, spec: str = ".4g") -> str:
