@@ -179,3 +179,29 @@ def test_rigid_body_frame_follows_the_rotation_matrix(page, base_url):
         np.testing.assert_array_equal(np.array(axes).T, R[frame])
     shown = page.text_content("#anim-time")
     assert shown.startswith("t = ") and math.isclose(float(shown[4:-2]), want["t"][250], rel_tol=5e-4)
+
+
+def test_gain_map_matches_the_api_and_a_click_loads_its_gains(page, base_url):
+    page.goto(base_url + "/?system=two-link")
+    wait_shown(page, "b.params.k1 === 1")
+    page.fill("#map-n", "3")
+    page.click("#map-run")
+    page.wait_for_function("() => window.lasalle.map && document.getElementById('plot-map').data", timeout=WAIT_MS)
+    m = page.evaluate("() => { const m = window.lasalle.map.res; return [m.x.values, m.y.values]; }")
+    xs, ys = m
+    assert page.input_value("#map-x") == "k1" and page.input_value("#map-y") == "kp[0]"
+    want = api(base_url, "/api/sweep", {"system": "two-link", "x": {"name": "k1", "values": xs},
+                                        "y": {"name": "kp", "index": 0, "values": ys}})
+    z = page.evaluate("() => document.getElementById('plot-map').data[0].z")
+    assert z == want["metrics"]["settling_time"]  # the colour is the selected metric
+
+    # click the cell (x = xs[1], y = ys[2]) where Plotly draws it
+    box = page.locator("#plot-map").bounding_box()
+    px, py = page.evaluate(f"""() => {{ const L = document.getElementById('plot-map')._fullLayout;
+        return [L._size.l + L.xaxis.d2p({xs[1]}), L._size.t + L.yaxis.d2p({ys[2]})]; }}""")
+    page.mouse.click(box["x"] + px, box["y"] + py)
+    wait_shown(page, f"b.params.k1 === {xs[1]} && b.params.kp[0] === {ys[2]}")
+    assert float(page.input_value("#n-k1")) == xs[1] and float(page.input_value("#n-kp-0")) == ys[2]
+    now = api(base_url, "/api/simulate", {"system": "two-link", "params": {"k1": xs[1], "kp": [ys[2], 10.0]}})
+    assert_page_shows(page, now)
+    assert now["metrics"]["settling_time"][0] == pytest.approx(want["metrics"]["settling_time"][2][1], rel=1e-12)
