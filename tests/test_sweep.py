@@ -253,6 +253,10 @@ def test_changed_sweep_is_refused_or_replaced(grid_store, tmp_path):
         sweep(ARM, CTRL, GRID[:1], ICS, ["final_error"], out=path, **dict(small, t_final=3.0, t_eval=None))
     res = sweep(ARM, CTRL, [Axis.linear("k1", 0.5, 3.0, 4)], ICS, ["final_error"], out=path, new_store=True, **small)
     assert res.computed == res.n_chunks and xr.open_zarr(path).sizes["k1"] == 4
+    # a creation that died before writing its identity is ours to redo
+    (path / ".lasalle" / "identity.json").unlink()
+    res = sweep(ARM, CTRL, GRID[:1], ICS, ["final_error"], out=path, **small)
+    assert res.computed == res.n_chunks and (path / ".lasalle" / "identity.json").exists()
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
     with pytest.raises(ParameterError, match="is not a lasalle sweep store"):

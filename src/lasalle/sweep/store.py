@@ -138,6 +138,8 @@ class SweepStore:
         ident_file = path / META_DIR / "identity.json"
         if path.exists() and not path.is_dir():
             raise ParameterError(f"the sweep store must be a folder; {str(path)!r} is a file")
+        if path.is_dir() and (path / META_DIR).is_dir() and not ident_file.exists():
+            shutil.rmtree(path)  # a creation of ours that died before its identity was written
         if path.is_dir() and any(path.iterdir()):
             if not ident_file.exists():
                 raise ParameterError(
