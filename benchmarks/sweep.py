@@ -4,9 +4,9 @@ Run with ``make bench`` (after ``benchmarks/run.py``) or ``python benchmarks/swe
 (``--runs 10000 --memory-runs 100000`` for a quick look).  Two parts:
 
 1. **Throughput.**  A two-link sweep of ``--runs`` runs (10 s each, Dopri5 rtol 1e-6, atol
-   1e-9, metrics settling_time, overshoot, peak_u, chattering on simulate's default 1001-point
-   output grid): a 10 x 10 (k1, Kp) grid times ``runs / 100`` random initial states, through
-   ``lasalle.sweep`` into a Zarr store, beside the same runs through plain
+   1e-9, metrics settling_time, overshoot, peak_u, chattering, on simulate's default 1001-point
+   output grid and on a 101-point one, ``--points``): a 10 x 10 (k1, Kp) grid times
+   ``runs / 100`` random initial states, through ``lasalle.sweep`` into a Zarr store, beside the same runs through plain
    ``lasalle.simulate`` in the same process, in batches of the same chunk size (one batch of
    all runs would need ``runs * 1001 * 7 * 8`` bytes of trajectories: 5.6 GB for 100 000), once
    without and once with the same metric functions.  Prints runs/s of each and the overhead
@@ -64,8 +64,9 @@ def _runs_of_sweep(runs: int) -> tuple[list, np.ndarray]:
     return per_run, x0
 
 
-def throughput(runs: int, chunk_runs: int) -> None:
+def throughput(runs: int, chunk_runs: int, points: int) -> None:
     plant = L.TwoLinkArm()
+    t_eval = np.linspace(0.0, T_FINAL, points)
     # warm-up: compile (or load) the kernel outside the timings
     L.simulate(plant, L.PassivityArm(), np.zeros((2, 4)) + 0.1, 1.0, solver=SOLVER)
     ctrls, x0 = _runs_of_sweep(runs)
@@ -73,12 +74,13 @@ def throughput(runs: int, chunk_runs: int) -> None:
 
     t = time.perf_counter()
     for lo in range(0, B, chunk_runs):
-        L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER)
+        L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER, t_eval=t_eval)
     t_plain = time.perf_counter() - t
 
     t = time.perf_counter()
     for lo in range(0, B, chunk_runs):
-        tr = L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER)
+        tr = L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER,
+                        t_eval=t_eval)
         for f in METRIC_FUNCTIONS:
             f(tr)
     t_metrics = time.perf_counter() - t
@@ -87,12 +89,12 @@ def throughput(runs: int, chunk_runs: int) -> None:
     try:
         t = time.perf_counter()
         res = sweep(plant, L.PassivityArm(), GRID, _ics(runs), METRICS, out=out / "s", t_final=T_FINAL,
-                    solver=SOLVER, chunk_runs=chunk_runs)
+                    solver=SOLVER, t_eval=t_eval, chunk_runs=chunk_runs)
         t_sweep = time.perf_counter() - t
     finally:
         shutil.rmtree(out, ignore_errors=True)
     assert res.n_runs == B
-    print(f"throughput: {B} two-link runs, 10 s each, rtol 1e-6, 1001 output points, chunks of {chunk_runs}")
+    print(f"throughput: {B} two-link runs, 10 s each, rtol 1e-6, {points} output points, chunks of {chunk_runs}")
     print(f"  plain simulate (batches of {chunk_runs}):          {B / t_plain:9.0f} runs/s  ({t_plain:.1f} s)")
     print(f"  plain simulate + the 4 metric functions:   {B / t_metrics:9.0f} runs/s  ({t_metrics:.1f} s)")
     print(f"  lasalle.sweep (metrics, Zarr store):       {B / t_sweep:9.0f} runs/s  ({t_sweep:.1f} s)")
@@ -127,6 +129,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=100_000, help="runs of the throughput sweep (a multiple of 100)")
     ap.add_argument("--chunk-runs", type=int, default=1000, help="runs per chunk of the throughput sweep")
+    ap.add_argument("--points", type=int, nargs="+", default=[1001, 101],
+                    help="output points of the throughput runs (one measurement each; 1001 is simulate's default)")
     ap.add_argument("--memory-runs", type=int, default=1_000_000, help="runs of the memory sweep (0: skip)")
     ap.add_argument("--memory-chunks", type=int, nargs="+", default=[500, 2000], help="chunk sizes of the memory sweep")
     ap.add_argument("--memory-child", type=int, nargs=2, help=argparse.SUPPRESS)
@@ -134,7 +138,8 @@ def main() -> None:
     if a.memory_child:
         _memory_child(*a.memory_child)
         return
-    throughput(a.runs, a.chunk_runs)
+    for points in a.points:
+        throughput(a.runs, a.chunk_runs, points)
     if a.memory_runs:
         memory(a.memory_runs, a.memory_chunks)
 
