@@ -217,6 +217,14 @@ def test_classify_known_signals(signal, expected):
     assert got.behaviour is expected
 
 
+def test_classify_rejects_bad_arguments():
+    tr = _hand_trajectory(20 + 0.5 * (-1.0) ** np.arange(30))
+    with pytest.raises(L.ParameterError, match=r"run must be an integer in \[0, 1\); got 1"):
+        F.classify(tr, 1, tr.t, tail_fraction=0.3, index_threshold=0.5, persistence_threshold=0.5)
+    with pytest.raises(L.ParameterError, match=r"index_threshold must lie in \(0, 1\); got 2"):
+        F.classify(tr, 0, tr.t, tail_fraction=0.3, index_threshold=2, persistence_threshold=0.5)
+
+
 # --- the result as the page builder reads it ------------------------------------------------
 def test_values_are_json_and_evidence_is_complete(result):
     text = json.dumps(result.values, allow_nan=False)

@@ -276,7 +276,7 @@ BEHAVIOUR_CODE = {Behaviour.SETTLES: 0.0, Behaviour.OSCILLATES: 1.0, Behaviour.C
 
 
 @dataclass(frozen=True, kw_only=True)
-class Verdict:
+class Classification:
     """The classification of one run (see :func:`classify`)."""
 
     behaviour: Behaviour
@@ -287,7 +287,7 @@ class Verdict:
 
 
 def classify(traj: Trajectory, run: int, grid: NDArray[np.float64], *, tail_fraction: float,
-             index_threshold: float, persistence_threshold: float) -> Verdict:
+             index_threshold: float, persistence_threshold: float) -> Classification:
     """Classify run ``run`` of ``traj`` on the output times ``grid``.
 
     * status not OK: **diverges**;
@@ -311,11 +311,22 @@ def classify(traj: Trajectory, run: int, grid: NDArray[np.float64], *, tail_frac
 
     Returns
     -------
-    Verdict
+    Classification
+
+    Raises
+    ------
+    ParameterError
+        If ``run`` is not a run of ``traj`` or a threshold is outside (0, 1).
     """
+    if not isinstance(run, (int, np.integer)) or not 0 <= run < traj.n_runs:
+        raise ParameterError(f"run must be an integer in [0, {traj.n_runs}); got {run!r}")
+    for name, value in (("tail_fraction", tail_fraction), ("index_threshold", index_threshold),
+                        ("persistence_threshold", persistence_threshold)):
+        if not (isinstance(value, (int, float)) and 0.0 < value < 1.0):
+            raise ParameterError(f"{name} must lie in (0, 1); got {value!r}")
     one = _one_run(traj, run)
     if one.status[0] != Status.OK:
-        return Verdict(behaviour=Behaviour.DIVERGES, index=0.0, amplitude=math.inf, persistence=math.inf,
+        return Classification(behaviour=Behaviour.DIVERGES, index=0.0, amplitude=math.inf, persistence=math.inf,
                        visible=True)
     t_start = (1.0 - tail_fraction) * grid[-1]
     tail = grid[grid >= t_start]
@@ -332,7 +343,7 @@ def classify(traj: Trajectory, run: int, grid: NDArray[np.float64], *, tail_frac
     else:
         settled = bool(np.isfinite(settling_time(one)[0]))
         behaviour = Behaviour.SETTLES if settled else Behaviour.OSCILLATES
-    return Verdict(behaviour=behaviour, index=index, amplitude=amplitude, persistence=float(persistence),
+    return Classification(behaviour=behaviour, index=index, amplitude=amplitude, persistence=float(persistence),
                    visible=amplitude > floor)
 
 
@@ -584,7 +595,7 @@ def digital_step_matrix(plant: TwoLinkArm, controller: PassivityArm, h: float) -
 class SweptRun:
     """One run of the sweep: its classification, 2 % settling time [s] and overshoot [-]."""
 
-    verdict: Verdict
+    verdict: Classification
     settling_time: float
     overshoot: float
 
