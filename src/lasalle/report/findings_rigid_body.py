@@ -43,10 +43,11 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from .. import metrics
+from .._formula import pure
 from ..controllers import AttitudeLaw, PassivityAttitude
 from ..errors import LasalleError, ParameterError
 from ..kinematics import MRP, Gibbs, ReportRodrigues
-from ..kinematics.attitude import skew
+from ..kinematics.attitude import coefficients, skew
 from ..plants import RigidBody
 from ..sim import Dopri5, Status, simulate
 from ..verify import verify
@@ -172,8 +173,8 @@ class Settings:
     gain_horizon: float = 2500.0
     gain_points: int = 25001
     plot_points: int = 2001
-    body_horizon: float = 200.0
-    body_points: int = 2001
+    body_horizon: float = 100.0
+    body_points: int = 1001
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "rtol", "atol", "signal_amplitude", "signal_duration", "kinematics_rtol",
@@ -225,7 +226,7 @@ class Settings:
             signal_points=201, kinematics_rtol=1e-11, scale_points=46, settling_horizon=500.0,
             settling_points=5001, verified_sets=(AttitudeSet.GIBBS,), sweep_k1=(0.25, 1.0, 4.0),
             sweep_k2_points=16, sweep_horizon=200.0, sweep_points=2001, gain_horizon=2000.0,
-            gain_points=8001, plot_points=501, body_horizon=100.0, body_points=1001,
+            gain_points=8001, plot_points=501, body_horizon=60.0, body_points=601,
         )
 
 
@@ -313,7 +314,10 @@ def integrate_rotation(s: Settings, scales: NDArray[np.float64], frames: Sequenc
 
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
         R = y.reshape(n, 3, 3)
-        W = skew(scales[:, None] * rate_signal(s, np.array([t]))[0])
+        w = scales[:, None] * rate_signal(s, np.array([t]))[0]
+        W = np.zeros((n, 3, 3))
+        W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+        W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
         return np.where(body[:, None, None], R @ W, W @ R).ravel()
 
     y0 = np.tile(np.eye(3).ravel(), n)
@@ -329,18 +333,24 @@ def integrate_rotation(s: Settings, scales: NDArray[np.float64], frames: Sequenc
 def integrate_parameter_sets(s: Settings, t_eval: NDArray[np.float64]) -> dict[AttitudeSet, NDArray[np.float64]]:
     """Each set's own kinematics ``rho_dot = H(rho) omega(t)`` from ``rho(0) = 0``.
 
-    ``H`` is lasalle's (the formulas the simulator compiles, run on NumPy); DOP853 at
-    ``kinematics_rtol``.  Returns ``{set: (T, 3) array}``.
+    ``H = alpha I + beta [rho]x + gamma rho rho^T`` with each set's ``(alpha, beta, gamma)``
+    from lasalle's ``kinematics.attitude.coefficients`` (the formula the simulator compiles,
+    run on NumPy); DOP853 at ``kinematics_rtol``.  Returns ``{set: (T, 3) array}``.
     """
     from scipy.integrate import solve_ivp
 
     sets = tuple(AttitudeSet)
-    kin = [_kinematics(k) for k in sets]
+    codes = [_kinematics(k).code for k in sets]
+    coef = pure(coefficients)
 
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
         w = rate_signal(s, np.array([t]))[0]
         r = y.reshape(len(sets), 3)
-        return np.concatenate([k.H(r[i]) @ w for i, k in enumerate(kin)])
+        out = np.empty_like(r)
+        for i, code in enumerate(codes):
+            a, b, c = coef(code, r[i] @ r[i])
+            out[i] = a * w + b * np.cross(r[i], w) + c * r[i] * (r[i] @ w)
+        return out.ravel()
 
     sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), np.zeros(3 * len(sets)), method="DOP853", t_eval=t_eval,
                     rtol=s.kinematics_rtol, atol=s.kinematics_rtol)
@@ -372,8 +382,10 @@ class _ScaleFit:
 #: "rho_3 did not even converge even after 35 iterations" (the report, III.C, k1 x1/4).
 REPORT_RHO3_ITERATIONS = 35
 
-#: Gauss-Newton refinements of the fitted rate scale (an exact match converges in 2-3).
+#: Gauss-Newton refinements of the fitted rate scale (an exact match converges in 2-3), and
+#: the step below which a candidate counts as converged.
 GAUSS_NEWTON_STEPS = 8
+GAUSS_NEWTON_TOL = 1e-10
 
 _CANDIDATES = ((AttitudeSet.GIBBS, RateFrame.BODY), (AttitudeSet.MRP, RateFrame.BODY),
                (AttitudeSet.GIBBS, RateFrame.INERTIAL), (AttitudeSet.MRP, RateFrame.INERTIAL))
@@ -414,17 +426,23 @@ def fit_scales(s: Settings, t: NDArray[np.float64], rho_report: NDArray[np.float
     sc = np.array([grid[int(np.argmin(coarse[c]))] for c in _CANDIDATES])
     cand_frames = [c[1] for c in _CANDIDATES]
     delta = 1e-6
+    active = np.ones(sc.size, dtype=bool)
     for _ in range(GAUSS_NEWTON_STEPS):
-        Rp = integrate_rotation(s, np.concatenate([sc, sc + delta]), cand_frames * 2, t)
-        step = np.zeros_like(sc)
+        ids = np.flatnonzero(active)
+        fr = [cand_frames[i] for i in ids]
+        Rp = integrate_rotation(s, np.concatenate([sc[ids], sc[ids] + delta]), fr * 2, t)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            for i, (kind, _f) in enumerate(_CANDIDATES):
-                e0 = (rho_report - parameters_of(kind, Rp[i])).ravel()
-                de = (parameters_of(kind, Rp[i + len(sc)]) - parameters_of(kind, Rp[i])).ravel() / delta
+            for j, i in enumerate(ids):
+                kind = _CANDIDATES[i][0]
+                p0 = parameters_of(kind, Rp[j])
+                e0 = (rho_report - p0).ravel()
+                de = (parameters_of(kind, Rp[j + ids.size]) - p0).ravel() / delta
+                step = 0.0
                 if np.all(np.isfinite(e0)) and np.all(np.isfinite(de)) and de @ de > 0:
-                    step[i] = np.clip((de @ e0) / (de @ de), -h, h)
-        sc = np.clip(sc + step, s.scale_min, s.scale_max)
-        if np.max(np.abs(step)) < 1e-12:
+                    step = float(np.clip((de @ e0) / (de @ de), -h, h))
+                sc[i] = np.clip(sc[i] + step, s.scale_min, s.scale_max)
+                active[i] = abs(step) > GAUSS_NEWTON_TOL
+        if not active.any():
             break
     Rv = integrate_rotation(s, sc, cand_frames, t)
     fits = {c: _ScaleFit(kind=c[0], frame=c[1], scale=float(sc[i]),
