@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -44,7 +45,7 @@ from .store import SweepStore, Variable
 DEFAULT_CHUNK_RUNS = 1000
 
 #: System names (as on the command line) by plant class.
-SYSTEM_NAMES = {TwoLinkArm: "two-link", ScalarArm: "scalar-arm", RigidBody: "rigid-body"}
+SYSTEM_NAMES = MappingProxyType({TwoLinkArm: "two-link", ScalarArm: "scalar-arm", RigidBody: "rigid-body"})
 
 #: ``status`` codes in the store, as :class:`lasalle.Status`.
 STATUS_MEANINGS = " ".join(s.name.lower() for s in Status)
@@ -323,7 +324,20 @@ def prepare(
     sample_period: float | None = None, divergence_bound: float = 1e6, chunk_runs: int = DEFAULT_CHUNK_RUNS,
     trajectories: bool = False,
 ) -> _Sweep:
-    """Check a sweep's arguments and plan it (see :func:`sweep`); simulates nothing."""
+    """Check a sweep's arguments and plan it (see :func:`sweep` for the parameters).
+
+    Nothing is written; one run (the first initial state, the fixed gains) is simulated to let
+    :func:`lasalle.simulate` check the shared options.
+
+    Returns
+    -------
+    The checked sweep, whose ``plan`` (:class:`ChunkPlan`) tells its shape and chunks.
+
+    Raises
+    ------
+    ParameterError, ShapeError, IncompatibleSystemError
+        As :func:`sweep`.
+    """
     system_code(plant, controller)
     grid = tuple(grid)
     if not all(isinstance(a, Axis) for a in grid):
