@@ -428,9 +428,9 @@ def test_systems_lists_defaults_and_columns(client):
 # lasalle serve
 # ---------------------------------------------------------------------------------------------
 def test_serve_binds_localhost_and_no_open_never_opens(monkeypatch):
-    import uvicorn
     import webbrowser
 
+    import uvicorn
     from _cli import run
 
     calls, opened = [], []

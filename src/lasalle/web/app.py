@@ -46,7 +46,7 @@ from ..errors import LasalleError
 from ..sim import Status, simulate
 from . import models as M
 from . import systems as S
-from .systems import InputError, Limits, LimitError
+from .systems import InputError, LimitError, Limits
 
 log = logging.getLogger("lasalle.web")
 
@@ -175,7 +175,7 @@ class Pool:
         def job() -> None:
             try:
                 ok, value = True, fn()
-            except Exception as e:  # handed to the awaiting request, which re-raises it
+            except Exception as e:  # noqa: BLE001 - handed to the awaiting request, which re-raises it
                 ok, value = False, e
             finally:
                 self._sem.release()
@@ -213,7 +213,7 @@ class ServerState:
         t0 = time.perf_counter()
         try:
             for name in S.SYSTEMS:
-                req = _model_for(name, "simulate")(system=name, t_final=0.01)
+                req = M.SIMULATE_MODELS[name](system=name, t_final=0.01)
                 s = S.setup(req, self.limits)
                 simulate(s.plant, s.controller, s.x0, s.t_final, solver=s.solver)
         except Exception:
@@ -226,18 +226,6 @@ class ServerState:
         """Return once the warm-up has finished (at once when it has, or when there is none)."""
         while not self.ready.is_set():
             await asyncio.sleep(0.02)
-
-    def close(self) -> None:
-        """Forget the certificates (running computations end in their own threads)."""
-        self.certificates = LRUCache(self.limits.verify_cache_size)
-
-
-def _model_for(system: str, kind: str) -> type:
-    table = {
-        "simulate": {"two-link": M.TwoLinkSimulate, "scalar-arm": M.ScalarArmSimulate,
-                     "rigid-body": M.RigidBodySimulate},
-    }
-    return table[kind][system]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -271,13 +259,13 @@ def _metrics_raw(traj: Any) -> dict[str, np.ndarray]:
     idx = np.flatnonzero(first)
     if idx.size == 0:
         return out
-    sub = traj if idx.size == traj.n_runs else _runs(traj, idx)
+    sub = traj if idx.size == traj.n_runs else _select_runs(traj, idx)
     for k, f in METRICS.items():
         out[k][idx] = f(sub)
     return out
 
 
-def _runs(traj: Any, idx: np.ndarray) -> Any:
+def _select_runs(traj: Any, idx: np.ndarray) -> Any:
     """The trajectory of runs ``idx`` only."""
     pick = (lambda objs: None if objs is None else tuple(objs[i] for i in idx))
     return replace(traj, x=traj.x[idx], u=traj.u[idx], V=traj.V[idx], status=traj.status[idx],
@@ -427,20 +415,17 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
     Returns
     -------
     fastapi.FastAPI
-        With the routes of the module docstring; its state (pools, certificate cache) lives in
-        ``app.state.lasalle`` and is released when the app's lifespan ends.
+        With the routes of the module docstring; its state (slots, certificate cache, warm-up)
+        lives in ``app.state.lasalle``, one per app.
     """
     limits = Limits() if limits is None else limits
     state = ServerState(limits, warm)
 
     @contextlib.asynccontextmanager
-    async def lifespan(app: FastAPI):  # noqa: ANN202
+    async def lifespan(app: FastAPI):
         if state.warm and not state.ready.is_set():
             threading.Thread(target=state.warm_up, name="lasalle-warm-up", daemon=True).start()
-        try:
-            yield
-        finally:
-            state.close()
+        yield
 
     app = FastAPI(
         title="lasalle",

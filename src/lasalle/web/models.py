@@ -12,7 +12,7 @@ settling time) are ``null``.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -21,7 +21,7 @@ Finite = Annotated[float, Field(allow_inf_nan=False)]
 #: A finite number > 0.
 PositiveFinite = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 #: A JSON number or null (null where the value is not finite).
-MaybeFloat = Union[float, None]
+MaybeFloat = float | None
 
 
 def _vec(n: int, meaning: str) -> Any:
@@ -32,7 +32,7 @@ def _ic(n: int, meaning: str) -> Any:
     """An initial-condition field: one vector (every run) or one vector per run."""
     one = Annotated[list[Finite], Field(min_length=n, max_length=n)]
     return Annotated[
-        Union[one, Annotated[list[one], Field(min_length=1)]],
+        one | Annotated[list[one], Field(min_length=1)],
         Field(union_mode="left_to_right", description=f"{meaning}; one vector, or a list of them (one run each)"),
     ]
 
@@ -94,6 +94,10 @@ class RigidBodySystem(_Strict):
     j: _vec(9, "inertia J, row by row [kg m^2]") | None = None
 
 
+#: The plant-and-controller model of each system.
+SYSTEM_MODELS = {"two-link": TwoLinkSystem, "scalar-arm": ScalarArmSystem, "rigid-body": RigidBodySystem}
+
+
 class RigidBodyParams(RigidBodySystem):
     """Rigid-body parameters with the initial state."""
 
@@ -132,8 +136,11 @@ class RigidBodySimulate(_Integration):
 
 
 SimulateRequest = Annotated[
-    Union[TwoLinkSimulate, ScalarArmSimulate, RigidBodySimulate], Field(discriminator="system")
+    TwoLinkSimulate | ScalarArmSimulate | RigidBodySimulate, Field(discriminator="system")
 ]
+
+#: The simulate request model of each system.
+SIMULATE_MODELS = {"two-link": TwoLinkSimulate, "scalar-arm": ScalarArmSimulate, "rigid-body": RigidBodySimulate}
 
 
 class TwoLinkVerify(_Strict):
@@ -151,7 +158,7 @@ class RigidBodyVerify(_Strict):
     params: RigidBodySystem = Field(default_factory=RigidBodySystem)
 
 
-VerifyRequest = Annotated[Union[TwoLinkVerify, ScalarArmVerify, RigidBodyVerify], Field(discriminator="system")]
+VerifyRequest = Annotated[TwoLinkVerify | ScalarArmVerify | RigidBodyVerify, Field(discriminator="system")]
 
 
 class SweepAxis(_Strict):
@@ -184,7 +191,7 @@ class RigidBodySweep(_Sweep):
     params: RigidBodyParams = Field(default_factory=RigidBodyParams)
 
 
-SweepRequest = Annotated[Union[TwoLinkSweep, ScalarArmSweep, RigidBodySweep], Field(discriminator="system")]
+SweepRequest = Annotated[TwoLinkSweep | ScalarArmSweep | RigidBodySweep, Field(discriminator="system")]
 
 
 # ---------------------------------------------------------------------------------------------

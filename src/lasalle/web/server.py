@@ -45,7 +45,7 @@ def serve_in_thread(app: Any, host: str = "127.0.0.1", *, timeout: float = 30.0)
     def run() -> None:
         try:
             server.run(sockets=[sock])
-        except BaseException as e:  # re-raised below by the waiting thread
+        except BaseException as e:  # noqa: BLE001 - chained into the RuntimeError of the waiting thread
             failure.append(e)
 
     thread = threading.Thread(target=run, name="lasalle-serve", daemon=True)

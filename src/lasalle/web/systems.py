@@ -24,7 +24,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import cli
-from ..errors import LasalleError
 from ..report import cases as C
 from ..sim import Dopri5
 from . import models as M
@@ -253,16 +252,12 @@ def system_info() -> list[M.SystemInfo]:
     """The systems, their CSV columns, default horizon and controls."""
     out = []
     for name, d in SYSTEMS.items():
-        plant, _ = d.build(_system_model(name)())
+        plant, _ = d.build(M.SYSTEM_MODELS[name]())
         columns = [*plant.state_names, *plant.input_names, "V"]
         out.append(M.SystemInfo(name=name, title=d.title, columns=columns, states=list(plant.state_names),
                                 inputs=list(plant.input_names), t_final=C.T_FINAL[name],
                                 params=list(d.specs)))
     return out
-
-
-def _system_model(name: str) -> type:
-    return {"two-link": M.TwoLinkSystem, "scalar-arm": M.ScalarArmSystem, "rigid-body": M.RigidBodySystem}[name]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -338,10 +333,10 @@ class Limits:
 def _count_points(req: Any, t_final: float, solver: Any) -> int:
     """Output samples per run that ``simulate`` will return (before it runs)."""
     if req.t_step is not None:
-        return int(math.floor(t_final / req.t_step * (1.0 + 1e-12))) + 2
+        return math.floor(t_final / req.t_step * (1.0 + 1e-12)) + 2
     if isinstance(solver, Dopri5):
         return DOPRI5_DEFAULT_POINTS
-    return int(math.ceil(t_final / solver.dt * (1.0 - 1e-12))) + 1
+    return math.ceil(t_final / solver.dt * (1.0 - 1e-12)) + 1
 
 
 def setup(req: Any, limits: Limits, *, max_runs: int | None = None, max_points: int | None = None) -> Setup:
@@ -447,8 +442,7 @@ def sweep_value(params: Any, axis: M.SweepAxis, value: float, where: str) -> Any
 
 
 def _system_of(params: Any) -> str:
-    for name, cls in (("two-link", M.TwoLinkSystem), ("scalar-arm", M.ScalarArmSystem),
-                      ("rigid-body", M.RigidBodySystem)):
+    for name, cls in M.SYSTEM_MODELS.items():
         if isinstance(params, cls):
             return name
     raise TypeError(f"not a parameter model: {type(params).__name__}")
