@@ -404,6 +404,7 @@ def test_page_and_plotly_are_served_locally(client):
         assert r.status_code == 200
         assert "http://" not in r.text and "https://" not in r.text  # offline: no CDN, no remote asset
     assert "https://" not in page.text and "http://" not in page.text
+    assert client.get("/docs").status_code == 404  # FastAPI's docs page would load a CDN
 
 
 def test_openapi_lists_the_api(client):

@@ -432,6 +432,8 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
         version=__version__,
         summary="Simulate, verify and tune the course report's nonlinear controllers.",
         lifespan=lifespan,
+        docs_url=None,  # FastAPI's /docs and /redoc pages load their scripts from a CDN
+        redoc_url=None,
     )
     app.state.lasalle = state
 
