@@ -21,6 +21,7 @@ claiming ``V1_dot < 0``.  This module recomputes, on every run:
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -356,8 +357,18 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         raise ParameterError(f"settings must be a findings_scalar_arm.Settings; got {type(s).__name__}")
     plant = s.plant()
     ctrl = {law: s.controller(law) for law in LAWS}
-    v: dict[str, Any] = {}
 
+    # lasalle.verify (SymPy, holds the GIL) runs in a second thread beside the compiled and
+    # NumPy runs below, which release it for most of their time
+    search = Search(samples=s.search_samples, starts=s.search_starts)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = pool.submit(lambda: {law: verify(plant, ctrl[law], search=search, region=None) for law in LAWS})
+        return _compute(s, plant, ctrl, pending, progress)
+
+
+def _symbolic_values(s: Settings, plant: ScalarArm, ctrl: dict, progress: Progress) -> dict[str, Any]:
+    """The SymPy identities, the state with V1_dot > 0 and the units (keys of docs/findings.md)."""
+    v: dict[str, Any] = {}
     progress("scalar arm: V1_dot with SymPy")
     d = derive()
     v["V1_dot_report_law"] = d.V1_dot_report_law
@@ -379,13 +390,6 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["m_range"] = m_range
     v["printed_law_equals_intended_somewhere"] = bool(m_range[0] <= 1.0 <= m_range[1])
 
-    progress("scalar arm: verify both laws")
-    search = Search(samples=s.search_samples, starts=s.search_starts)
-    certs = {law: verify(plant, ctrl[law], search=search, region=None) for law in LAWS}
-    v["report_law_verdict"] = certs[BacksteppingLaw.REPORT].verdict.value
-    v["lyapunov_law_verdict"] = certs[BacksteppingLaw.LYAPUNOV].verdict.value
-    cx = certs[BacksteppingLaw.REPORT].counterexample
-    v["report_law_counterexample"] = None if cx is None else {"x": list(cx.x), "V1_dot": cx.V_dot}
     x_pos = np.array([[s.q_ref - 1.0, 0.0, 2.0]])
     vd_pos = float(ctrl[BacksteppingLaw.REPORT].V_dot(plant, x_pos)[0])
     m_pos = float(plant.mass(s.q_ref - 1.0))
@@ -404,6 +408,12 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["tau_unit_si"] = unit
     v["tau_unit"] = "N m/s" if is_nms else unit
     v["xi_unit"] = "N m" if xi_nm else "kg m^2/s^2"
+    return v
+
+
+def _compute(s: Settings, plant: ScalarArm, ctrl: dict, pending: Future, progress: Progress) -> FindingResult:
+    """The body of :func:`compute`; ``pending`` delivers the two certificates."""
+    v: dict[str, Any] = {}
 
     progress("scalar arm: accurate runs of both laws")
     x0 = np.array([[s.q0, 0.0, 0.0]])
@@ -441,27 +451,6 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["intended_law_dt_implied_by_report_iterations"] = _finite(ts_int / s.report_iterations)
     v["tau_negative_then_positive_then_zero"]["intended"] = _tau_shape(intended)
 
-    progress("scalar arm: V1 along runs")
-    rep = acc[BacksteppingLaw.REPORT]
-    rise, t_rise = largest_rise(rep.t, rep.V[0])
-    v["V1_rises_from_q0"] = bool(rise > 0.0 or rep.monitor.V_rises[0] > 0)
-    v["V1_largest_rise_from_q0"] = rise
-    v["V1_largest_rise_time_from_q0"] = t_rise
-    v["V1_monitor_rises_from_q0"] = int(rep.monitor.V_rises[0])
-    starts = [("counterexample", None if cx is None else np.array([cx.x])), ("positive_state", x_pos)]
-    runs_rise = {}
-    for name, xs in starts:
-        if xs is None:
-            continue
-        tr = simulate(plant, ctrl[BacksteppingLaw.REPORT], xs, s.t_final, solver=s.accurate(), t_eval=grid,
-                      monitor=True)
-        r, tr_t = largest_rise(tr.t, tr.V[0])
-        runs_rise[name] = tr
-        v[f"V1_rises_from_{name}"] = bool(r > 0.0)
-        v[f"V1_largest_rise_from_{name}"] = r
-        v[f"V1_largest_rise_time_from_{name}"] = tr_t
-        v[f"V1_monitor_rises_from_{name}"] = int(tr.monitor.V_rises[0])
-
     progress("scalar arm: the report's loop and several initial angles")
     if s.report_dt is None:
         h = float(infer_report_dt()["report_euler_dt"])
@@ -484,6 +473,36 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     st_many = {law: settling_time(many[law]) for law in LAWS}
     v["initial_angles"] = [float(x) for x in x0s[:, 0]]
     v["settling_time_initial_angles"] = {law.value: [_finite(x) for x in st_many[law]] for law in LAWS}
+
+    v = {**_symbolic_values(s, plant, ctrl, progress), **v}  # the symbolic keys first in findings.json
+
+    progress("scalar arm: verify both laws")
+    certs = pending.result()
+    v["report_law_verdict"] = certs[BacksteppingLaw.REPORT].verdict.value
+    v["lyapunov_law_verdict"] = certs[BacksteppingLaw.LYAPUNOV].verdict.value
+    cx = certs[BacksteppingLaw.REPORT].counterexample
+    v["report_law_counterexample"] = None if cx is None else {"x": list(cx.x), "V1_dot": cx.V_dot}
+    progress("scalar arm: V1 along runs")
+    rep = acc[BacksteppingLaw.REPORT]
+    rise, t_rise = largest_rise(rep.t, rep.V[0])
+    v["V1_rises_from_q0"] = bool(rise > 0.0 or rep.monitor.V_rises[0] > 0)
+    v["V1_largest_rise_from_q0"] = rise
+    v["V1_largest_rise_time_from_q0"] = t_rise
+    v["V1_monitor_rises_from_q0"] = int(rep.monitor.V_rises[0])
+    x_pos = np.array([v["positive_state"]])
+    starts = [("counterexample", None if cx is None else np.array([cx.x])), ("positive_state", x_pos)]
+    runs_rise = {}
+    for name, xs in starts:
+        if xs is None:
+            continue
+        tr = simulate(plant, ctrl[BacksteppingLaw.REPORT], xs, s.t_final, solver=s.accurate(), t_eval=grid,
+                      monitor=True)
+        r, tr_t = largest_rise(tr.t, tr.V[0])
+        runs_rise[name] = tr
+        v[f"V1_rises_from_{name}"] = bool(r > 0.0)
+        v[f"V1_largest_rise_from_{name}"] = r
+        v[f"V1_largest_rise_time_from_{name}"] = tr_t
+        v[f"V1_monitor_rises_from_{name}"] = int(tr.monitor.V_rises[0])
 
     progress("scalar arm: V1_dot sign map")
     claims = _claims(s, v, h)
