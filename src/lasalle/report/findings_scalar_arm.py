@@ -573,7 +573,7 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             f"{_fmt(v['intended_law_dt_implied_by_report_iterations'])} s. {tol}"
         ),
         holds=steps[R] is not None and abs(steps[R] - s.report_iterations) <= 0.5 * s.report_iterations,
-        evidence=("scalar_arm_q",),
+        evidence=("scalar_arm_q_laws",),
     ))
     lo, hi = v["tau_range"][R]
     inside = lo > -0.2 and hi < 0.1
@@ -592,7 +592,7 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             + ("" if v["tau_unit"] == "N m" else ", but it is not in N m")
         ),
         holds=inside if v["tau_unit"] == "N m" else None,
-        evidence=("scalar_arm_tau",),
+        evidence=("scalar_arm_tau_xi",),
     ))
     c.append(Claim(
         section=SECTION,
@@ -604,7 +604,7 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             f"{'yes' if v['tau_negative_then_positive_then_zero'][Ly] else 'no'}"
         ),
         holds=bool(v["tau_negative_then_positive_then_zero"][R]),
-        evidence=("scalar_arm_tau",),
+        evidence=("scalar_arm_tau_xi",),
     ))
     st = v["settling_time_initial_angles"]
     c.append(Claim(
@@ -616,7 +616,7 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             + f" ({tol})"
         ),
         holds=all(x is not None for x in st[R]),
-        evidence=("scalar_arm_q",),
+        evidence=("scalar_arm_q_laws",),
     ))
     return tuple(c)
 
@@ -660,7 +660,7 @@ def _fig_q(s: Settings, acc, many, intended: Trajectory) -> Evidence:
         f"Dopri5 rtol {s.rtol:g}, atol {s.atol:g}, output every {acc[LAWS[0]].t[1]:.3g} s; the intended law "
         f"tau = k0_dot - dq/m - z/m^2 by SciPy DOP853 at the same tolerances, interpolated. Angles in rad."
     )
-    return Evidence(name="scalar_arm_q", title="q(t) under both laws", figure=fig, series=series, caption=caption)
+    return Evidence(name="scalar_arm_q_laws", title="q(t) under both laws", figure=fig, series=series, caption=caption)
 
 
 def _fig_tau(s: Settings, acc, intended: Trajectory) -> Evidence:
@@ -692,7 +692,7 @@ def _fig_tau(s: Settings, acc, intended: Trajectory) -> Evidence:
         f"atol {s.atol:g} (intended law: SciPy DOP853, same tolerances). Grey band: the interval the report "
         "states for tau, in its unit N m."
     )
-    return Evidence(name="scalar_arm_tau", title="tau(t) and xi(t)", figure=fig, series=series, caption=caption)
+    return Evidence(name="scalar_arm_tau_xi", title="tau(t) and xi(t)", figure=fig, series=series, caption=caption)
 
 
 def _fig_V1(s: Settings, rep: Trajectory, runs_rise: dict[str, Trajectory]) -> Evidence:

@@ -963,7 +963,7 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
             f"({'within' if seconds_fit else 'outside'} a factor 2). The report does not say what an iteration is"
         ),
         holds=True if steps_fit else (None if seconds_fit else False),
-        evidence=("two_link_initial_states",),
+        evidence=("two_link_initial_states_error",),
     ))
     ok1, ok2 = _round_to_report(u1, 20.0), _round_to_report(u2, 5.0)
     c.append(Claim(
@@ -1025,7 +1025,7 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
             f"{h:.4g} s: {int(np.sum(np.isfinite(st_many_semi)))} of {n} settle"
         ),
         holds=bool(np.all(np.isfinite(st_many))),
-        evidence=("two_link_initial_states",),
+        evidence=("two_link_initial_states_error",),
     ))
     c.append(Claim(
         section=SECTION,
@@ -1238,5 +1238,5 @@ def _fig_initial_states(s, many, x0s) -> Evidence:
         f"Error norm |q - q_r| [rad] from {many.n_runs} initial angles at rest, k1 = {s.k1_nominal:g} N m, "
         f"Kp = {s.Kp:g} I N m/rad; Dopri5 rtol {s.rtol:g}, atol {s.atol:g}, output every {s.output_dt:g} s."
     )
-    return Evidence(name="two_link_initial_states", title="Several initial states", figure=fig, series=series,
+    return Evidence(name="two_link_initial_states_error", title="Several initial states", figure=fig, series=series,
                     caption=caption)
