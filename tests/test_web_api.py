@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import sys
 import warnings
 from pathlib import Path
 
@@ -438,8 +439,40 @@ def test_serve_binds_localhost_and_no_open_never_opens(monkeypatch):
     monkeypatch.setattr(uvicorn, "run", lambda app, **kw: calls.append(kw))
     monkeypatch.setattr(webbrowser, "open", lambda *a, **k: opened.append(a))
     monkeypatch.setattr(webbrowser, "get", lambda *a, **k: object())  # a browser is at hand
+    interval = sys.getswitchinterval()
     r = run("serve", "--no-open", "--port", "8123")
     assert r.exit_code == 0, r.output
+    assert sys.getswitchinterval() == interval  # restored when the server returns
     assert calls == [{"host": "127.0.0.1", "port": 8123, "log_level": "warning", "timeout_keep_alive": 30}]
     assert opened == []
     assert "http://127.0.0.1:8123/" in r.output
+
+
+def test_serve_opens_the_page_only_when_a_browser_is_at_hand(monkeypatch):
+    import threading
+    import webbrowser
+
+    import uvicorn
+    from _cli import run
+
+    class Now:  # threading.Timer that fires at start()
+        def __init__(self, delay, fn, args=()):
+            self.fn, self.args = fn, args
+
+        def start(self):
+            self.fn(*self.args)
+
+    opened = []
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: None)
+    monkeypatch.setattr(threading, "Timer", Now)
+    monkeypatch.setattr(webbrowser, "open", lambda url, *a, **k: opened.append(url))
+    monkeypatch.setattr(webbrowser, "get", lambda *a, **k: object())
+    assert run("serve", "--port", "8124").exit_code == 0
+    assert opened == ["http://127.0.0.1:8124/"]
+
+    def none(*a, **k):
+        raise webbrowser.Error("could not locate runnable browser")
+
+    monkeypatch.setattr(webbrowser, "get", none)
+    assert run("serve", "--port", "8125").exit_code == 0
+    assert opened == ["http://127.0.0.1:8124/"]  # no browser at hand: nothing opened

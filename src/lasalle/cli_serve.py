@@ -60,10 +60,14 @@ def serve(
     if not no_open and _browser_at_hand():
         # Open once the server is listening: uvicorn binds within a moment of run().
         threading.Timer(1.0, webbrowser.open, args=(url,)).start()
-    # Keep idle connections longer than clients do (httpx 5 s, browsers longer still retry), so
-    # that the server never closes a connection just as a client sends on it.
+    previous = sys.getswitchinterval()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
-    uvicorn.run(create_app(), host=host, port=port, log_level="warning", timeout_keep_alive=KEEP_ALIVE_S)
+    try:
+        # idle connections stay open longer than clients keep them (httpx: 5 s), so that the
+        # server never closes one just as a client sends a request on it
+        uvicorn.run(create_app(), host=host, port=port, log_level="warning", timeout_keep_alive=KEEP_ALIVE_S)
+    finally:
+        sys.setswitchinterval(previous)
 
 
 def register(app: Any) -> None:
