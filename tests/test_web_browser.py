@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -162,6 +163,19 @@ def test_url_sets_vectors_solver_and_pins(page, base_url):
     assert traces["q1"][1] == now["series"]["q1"][0]
     assert page.get_attribute("#metrics td[data-metric=overshoot][data-which=pinned]", "data-value") == \
         json.dumps(want["metrics"]["overshoot"]).replace(" ", "")
+
+    # the CSV holds the shown runs, current then pinned, every column of the API
+    with page.expect_download() as dl:
+        page.click("#csv")
+    rows = Path(dl.value.path()).read_text().splitlines()
+    assert rows[0] == "trace,run,t," + ",".join(now["columns"])
+    table = np.array([[float(v) for v in r.split(",")[1:]] for r in rows[1:]])
+    T = len(now["t"])
+    assert [r.split(",")[0] for r in rows[1:]] == ["current"] * T + ["pinned"] * T
+    for res, part in ((now, table[:T]), (want, table[T:])):
+        np.testing.assert_array_equal(part[:, 1], res["t"])  # JS prints doubles round-trip exact
+        for i, c in enumerate(res["columns"]):
+            np.testing.assert_array_equal(part[:, 2 + i], res["series"][c][0], err_msg=c)
 
 
 def test_rigid_body_frame_follows_the_rotation_matrix(page, base_url):

@@ -164,7 +164,7 @@ function buildIntegration() {
       for (const c of f.choices) sel.add(new Option(c, c, false, c === app.integ[f.name]));
       sel.addEventListener("change", () => {
         app.integ.solver = sel.value;
-        if (sel.value !== "dopri5" && !(app.integ.dt > 0)) app.integ.dt = 0.001;
+        if (sel.value !== "dopri5" && !(app.integ.dt > 0)) app.integ.dt = 0.01;
         buildIntegration();
         schedule();
       });
