@@ -192,7 +192,11 @@ def test_intended_law_run(result):
 def test_steps_at_the_report_step(result):
     v = result.values
     h = v["report_dt"]
-    assert h > 0 and v["report_dt_source"] == "findings_two_link.infer_report_dt()"
+    # the reduced scalar finding infers the step as the reduced two-link finding does
+    from lasalle.report import findings_two_link as T
+
+    assert h == T.infer_report_dt(T.Settings.reduced())["report_euler_dt"]
+    assert v["report_dt_source"] == "findings_two_link.infer_report_dt(Settings.reduced())"
     assert v["settling_steps_at_report_dt"]["lyapunov"] == pytest.approx(v["settling_time"]["lyapunov"] / h)
     assert v["settling_steps_at_report_dt"]["report"] is None
 

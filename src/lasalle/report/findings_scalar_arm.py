@@ -38,6 +38,7 @@ from ..plants import ScalarArm
 from ..sim import Dopri5, Euler, Trajectory, simulate
 from . import cases as C
 from ._finding import Claim, Evidence, FindingResult, Progress, no_progress
+from .findings_two_link import Settings as TwoLinkSettings
 from .findings_two_link import infer_report_dt, report_loop
 
 SECTION = "scalar_arm"
@@ -74,7 +75,11 @@ class Settings:
         Output grid [s].
     report_dt : float or None
         The report's Euler step [s]; None infers it (``findings_two_link.infer_report_dt``,
-        about 3 s).  The report page passes ``two_link.report_euler_dt``.
+        about 3 s) with the two-link finding's default settings, or its reduced ones when
+        ``reduced_step_inference``, so that it equals ``two_link.report_euler_dt`` of the same
+        report.
+    reduced_step_inference : bool
+        Infer the step with ``findings_two_link.Settings.reduced()`` (set by :meth:`reduced`).
     report_iterations : int
         The report's "around 100 iterations".
     search_samples, search_starts : int
@@ -95,6 +100,7 @@ class Settings:
     atol: float = C.REPORT_SOLVER.atol
     output_dt: float = 0.01
     report_dt: float | None = None
+    reduced_step_inference: bool = False
     report_iterations: int = 100
     search_samples: int = 4096
     search_starts: int = 8
@@ -104,13 +110,15 @@ class Settings:
     def reduced(cls) -> Settings:
         """Fewer samples and grid points for the test suite (same code paths)."""
         return cls(extra_q0=(0.0,), search_samples=512, search_starts=2, map_points=41, long_t_final=300.0,
-                   output_dt=0.02)
+                   output_dt=0.02, reduced_step_inference=True)
 
     def __post_init__(self) -> None:
         for name in ("t_final", "long_t_final", "rtol", "atol", "output_dt", "k"):
             finite_scalar(name, getattr(self, name), positive=True)
         if self.report_dt is not None:
             finite_scalar("report_dt", self.report_dt, positive=True)
+        if not isinstance(self.reduced_step_inference, bool):
+            raise ParameterError(f"reduced_step_inference must be True or False; got {self.reduced_step_inference!r}")
         if not self.long_t_final >= self.t_final:
             raise ParameterError(f"long_t_final must be >= t_final = {self.t_final}; got {self.long_t_final}")
         for name in ("report_iterations", "search_samples", "search_starts", "map_points"):
@@ -453,8 +461,11 @@ def _compute(s: Settings, plant: ScalarArm, ctrl: dict, pending: Future, progres
 
     progress("scalar arm: the report's loop and several initial angles")
     if s.report_dt is None:
-        h = float(infer_report_dt()["report_euler_dt"])
-        v["report_dt_source"] = "findings_two_link.infer_report_dt()"
+        tl = TwoLinkSettings.reduced() if s.reduced_step_inference else TwoLinkSettings()
+        h = float(infer_report_dt(tl)["report_euler_dt"])
+        v["report_dt_source"] = (
+            f"findings_two_link.infer_report_dt(Settings{'.reduced' if s.reduced_step_inference else ''}())"
+        )
     else:
         h = float(s.report_dt)
         v["report_dt_source"] = "Settings.report_dt"
