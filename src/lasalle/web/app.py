@@ -312,7 +312,10 @@ def verify_response(system: str, plant: Any, controller: Any) -> dict[str, Any]:
     """Certify ``(plant, controller)``; the response without its ``cached`` flag."""
     from ..verify import verify
 
-    cert = verify(plant, controller)
+    try:
+        cert = verify(plant, controller)
+    except LasalleError as e:
+        raise InputError(f"params: {e}", "params") from None
     cx = cert.counterexample
     return {
         "system": system,
