@@ -635,6 +635,13 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
 # ---------------------------------------------------------------------------------------------
 # Figures
 # ---------------------------------------------------------------------------------------------
+def _evidence(**kw: Any) -> Evidence:
+    """An :class:`Evidence` whose axes titles fit the figure's width (10 pt)."""
+    for ax in kw["figure"].axes:
+        ax.title.set_fontsize(10)
+    return Evidence(**kw)
+
+
 def _figure(rows: int, width: float = 8.0, height: float = 3.0) -> tuple[Figure, list]:
     fig = Figure(figsize=(width, height * rows), layout="constrained")
     FigureCanvasAgg(fig)
@@ -671,7 +678,7 @@ def _fig_q(s: Settings, acc, many, intended: Trajectory) -> Evidence:
         f"Dopri5 rtol {s.rtol:g}, atol {s.atol:g}, output every {acc[LAWS[0]].t[1]:.3g} s; the intended law "
         f"tau = k0_dot - dq/m - z/m^2 by SciPy DOP853 at the same tolerances, interpolated. Angles in rad."
     )
-    return Evidence(name="scalar_arm_q_laws", title="q(t) under both laws", figure=fig, series=series, caption=caption)
+    return _evidence(name="scalar_arm_q_laws", title="q(t) under both laws", figure=fig, series=series, caption=caption)
 
 
 def _fig_tau(s: Settings, acc, intended: Trajectory) -> Evidence:
@@ -703,7 +710,7 @@ def _fig_tau(s: Settings, acc, intended: Trajectory) -> Evidence:
         f"atol {s.atol:g} (intended law: SciPy DOP853, same tolerances). Grey band: the interval the report "
         "states for tau, in its unit N m."
     )
-    return Evidence(name="scalar_arm_tau_xi", title="tau(t) and xi(t)", figure=fig, series=series, caption=caption)
+    return _evidence(name="scalar_arm_tau_xi", title="tau(t) and xi(t)", figure=fig, series=series, caption=caption)
 
 
 def _fig_V1(s: Settings, rep: Trajectory, runs_rise: dict[str, Trajectory]) -> Evidence:
@@ -725,7 +732,7 @@ def _fig_V1(s: Settings, rep: Trajectory, runs_rise: dict[str, Trajectory]) -> E
         f"V1 = e^2/2 + dq^2/2 + (xi - k0)^2/2 along the printed law's runs, Dopri5 rtol {s.rtol:g}, atol {s.atol:g}; "
         "its terms mix rad^2, rad^2/s^2 and (N m)^2, so V1 has no single unit."
     )
-    return Evidence(name="scalar_arm_V1", title="V1 along the printed law", figure=fig, series=series, caption=caption)
+    return _evidence(name="scalar_arm_V1", title="V1 along the printed law", figure=fig, series=series, caption=caption)
 
 
 def _fig_sign_map(s: Settings, plant: ScalarArm, ctrl: BacksteppingScalarArm, cx) -> Evidence:
@@ -755,5 +762,5 @@ def _fig_sign_map(s: Settings, plant: ScalarArm, ctrl: BacksteppingScalarArm, cx
         f"{n} x {n} grid of (q [rad], xi [N m]) at dq = 0 rad/s, q_r = {s.q_ref:g} rad, p1 = {s.p1:g}, p3 = {s.p3:g} kg m^2."
     )
     series = {"q_rad": Q.ravel(), "xi_Nm": XI.ravel(), "V1_dot": Vd.ravel()}
-    return Evidence(name="scalar_arm_V1_dot_sign_map", title="Where V1 rises", figure=fig, series=series,
+    return _evidence(name="scalar_arm_V1_dot_sign_map", title="Where V1 rises", figure=fig, series=series,
                     caption=caption)

@@ -1057,6 +1057,13 @@ def _fmt(x: float | None, spec: str = ".4g") -> str:
 # ---------------------------------------------------------------------------------------------
 # Figures
 # ---------------------------------------------------------------------------------------------
+def _evidence(**kw: Any) -> Evidence:
+    """An :class:`Evidence` whose axes titles fit the figure's width (10 pt)."""
+    for ax in kw["figure"].axes:
+        ax.title.set_fontsize(10)
+    return Evidence(**kw)
+
+
 def _figure(rows: int, width: float = 8.0, height: float = 3.0) -> tuple[Figure, list]:
     fig = Figure(figsize=(width, height * rows), layout="constrained")
     FigureCanvasAgg(fig)
@@ -1103,9 +1110,9 @@ def _fig_sweep(s, grid, runs, v, h_exp, h_semi) -> Evidence:
         a.set_xlabel("Euler step dt [s]")
         a.set_xlim(edges[0], edges[-1])
     ax.set_ylabel("chattering index [-]")
-    ax.set_title(f"Two-link arm: Euler step sweep, q0 = {list(s.q0)} rad, t_final = {s.t_final:g} s (gaps: diverged)")
+    ax.set_title(f"Two-link arm: Euler step sweep, q0 = {list(s.q0)} rad, {s.t_final:g} s runs (gaps: diverged)")
     ax.legend(fontsize=6, ncol=2, loc="center right")
-    bx.set_title("Behaviour of each run (hatched: steps at which the report's three statements hold)")
+    bx.set_title("Behaviour of each run (hatched: the report's three statements hold)")
     caption = (
         f"Forward (explicit, lasalle.Euler) and semi-implicit (the report's loop) Euler at {grid.size} steps from "
         f"{s.dt_min:g} to {s.dt_max:g} s, Kp = {s.Kp:g} I N m/rad, t_final = {s.t_final:g} s. Chattering index: "
@@ -1113,7 +1120,7 @@ def _fig_sweep(s, grid, runs, v, h_exp, h_semi) -> Evidence:
         f"{s.tail_fraction:.2g} of the horizon; 'chatters' = index >= {s.index_threshold:g} with a persistent "
         f"two-step component. Vertical lines: linear critical steps for k1 = {kc:g} [s]; black: the inferred step."
     )
-    return Evidence(name="two_link_euler_step_sweep", title="Chattering against the Euler step", figure=fig,
+    return _evidence(name="two_link_euler_step_sweep", title="Chattering against the Euler step", figure=fig,
                     series=series, caption=caption)
 
 
@@ -1143,7 +1150,7 @@ def _fig_multipliers(s, h, mult_exp, mult_semi, mult_dig) -> Evidence:
         f"step, and of one period of the zero-order-hold loop (matrix exponential), h = {h:.4g} s. Outside the "
         "unit circle: the step amplifies that mode. scheme: 0 explicit, 1 semi-implicit, 2 digital."
     )
-    return Evidence(name="two_link_euler_multipliers", title="Euler multipliers and the unit circle", figure=fig,
+    return _evidence(name="two_link_euler_multipliers", title="Euler multipliers and the unit circle", figure=fig,
                     series={"k1_Nm": r[:, 0], "scheme": r[:, 1], "re": r[:, 2], "im": r[:, 3], "modulus": r[:, 4]},
                     caption=caption)
 
@@ -1179,7 +1186,7 @@ def _fig_k1_2(s, h, grid_h, acc, semi, expl, dig) -> Evidence:
         a.set_ylim(lo - pad, hi + pad)
         a.set_xlim(0.0, min(t[-1], 15.0))
     ax.set_ylabel("u1 [N m]")
-    ax.set_title(f"Two-link arm, k1 = {s.k1_chatter:g}: one controller, four integrations (diverged runs leave the axes)")
+    ax.set_title(f"Two-link arm, k1 = {s.k1_chatter:g}: one controller, four integrations")
     ax.legend(fontsize=6)
     bx.set_ylabel("q2 [rad]")
     cx.set_ylabel("u1 [N m]")
@@ -1194,7 +1201,7 @@ def _fig_k1_2(s, h, grid_h, acc, semi, expl, dig) -> Evidence:
         f"explicit Euler dt = {h:.4g} s; digital: u held over {h:.4g} s, plant by Dopri5 rtol {s.rtol:g} "
         f"(a run stops when |x_i| > {s.digital_divergence_bound:g}). NaN in the CSV: the run had diverged."
     )
-    return Evidence(name="two_link_k1_2_integrations", title="k1 = 2: accurate, report loop, Euler, digital",
+    return _evidence(name="two_link_k1_2_integrations", title="k1 = 2: accurate, report loop, Euler, digital",
                     figure=fig, series=series, caption=caption)
 
 
@@ -1218,7 +1225,7 @@ def _fig_torque(s, nominal, g_ref) -> Evidence:
     )
     series = {"t_s": t, "u1_Nm": nominal.u[0, :, 0], "u2_Nm": nominal.u[0, :, 1],
               "g1_q_ref_Nm": np.full(t.size, g_ref[0]), "g2_q_ref_Nm": np.full(t.size, g_ref[1])}
-    return Evidence(name="two_link_torque_convergence", title="Steady torque against g(q_r)", figure=fig,
+    return _evidence(name="two_link_torque_convergence", title="Steady torque against g(q_r)", figure=fig,
                     series=series, caption=caption)
 
 
@@ -1238,5 +1245,5 @@ def _fig_initial_states(s, many, x0s) -> Evidence:
         f"Error norm |q - q_r| [rad] from {many.n_runs} initial angles at rest, k1 = {s.k1_nominal:g} N m, "
         f"Kp = {s.Kp:g} I N m/rad; Dopri5 rtol {s.rtol:g}, atol {s.atol:g}, output every {s.output_dt:g} s."
     )
-    return Evidence(name="two_link_initial_states_error", title="Several initial states", figure=fig, series=series,
+    return _evidence(name="two_link_initial_states_error", title="Several initial states", figure=fig, series=series,
                     caption=caption)
