@@ -361,6 +361,22 @@ def test_wall_time_over_the_limit_is_413():
     _check_error(r, 413, "", "longer than the server's limit of 0.001 s")
 
 
+def test_a_certificate_past_its_wall_time_is_413_then_cached():
+    import time
+
+    app = create_app(Limits(verify_wall_time_s=1e-3), warm=False)
+    body = {"system": "rigid-body", "params": {"k2": 7}}
+    with TestClient(app) as c:
+        _check_error(c.post("/api/verify", json=body), 413, "", "longer than the server's limit of 0.001 s")
+        pool = app.state.lasalle.verify_pool
+        deadline = time.monotonic() + 120
+        while pool.busy and time.monotonic() < deadline:  # the computation goes on in its thread
+            time.sleep(0.05)
+        r = c.post("/api/verify", json=body)
+    assert r.status_code == 200 and r.json()["cached"] is True
+    assert r.json()["verdict"] == L.verify(L.RigidBody(), L.PassivityAttitude(k2=7.0)).verdict.value
+
+
 def test_busy_server_answers_429_at_once():
     app = create_app(Limits(concurrent_simulations=1), warm=False)
     heavy = {"system": "two-link", "t_final": 300, "x": {"name": "k1", "values": list(np.linspace(0.5, 8, 8))},
