@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from pathlib import Path
 
 import httpx
@@ -117,7 +118,9 @@ def test_slider_plots_metrics_url_round_trip(page, base_url, tmp_path):
     slider.focus()
     for _ in range(10):
         page.keyboard.press("ArrowRight")
+    t0 = time.perf_counter()
     wait_shown(page, "b.params.k1 === 1.5")
+    print(f"slider -> plots redrawn in {(time.perf_counter() - t0) * 1e3:.0f} ms (60 ms of it the page's debounce)")
     assert page.input_value("#n-k1") == "1.5"
     after = api(base_url, "/api/simulate", {"system": "two-link", "params": {"k1": 1.5}})
     assert after["series"]["q1"] != before["series"]["q1"]  # the gain matters (premise)
@@ -129,6 +132,9 @@ def test_slider_plots_metrics_url_round_trip(page, base_url, tmp_path):
 
     # the URL holds the setting; loading it reproduces the view
     assert "k1=1.5" in page.url and "system=two-link" in page.url
+    with page.expect_download() as dl:
+        page.click("#png")
+    assert Path(dl.value.path()).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and dl.value.suggested_filename.endswith(".png")
     shot = tmp_path / "lasalle-serve-two-link.png"
     page.screenshot(path=str(shot), full_page=True)
     assert shot.stat().st_size > 10_000
