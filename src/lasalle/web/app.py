@@ -10,11 +10,12 @@
     GET  /api/health         liveness, and whether the kernels are warm
     GET  /openapi.json       the schema of all of the above
 
-The simulations are Numba kernels that release the GIL: each request runs in a thread of a pool
-the app owns, one thread per slot.  A request that finds every slot taken is answered 429 at
-once (with ``Retry-After``); one that runs past the wall-time limit is answered 413 (the
-computation finishes in its thread and frees its slot; a certificate computed that way is
-cached, so asking again gets it).  The kernels are loaded in the background at start-up and
+The simulations are Numba kernels that release the GIL: each computation runs in a worker
+thread of its own, at most one per slot of the app's :class:`Pool` s (simulations and maps;
+certificates).  A request that finds every slot taken is answered 429 at once (with
+``Retry-After``); one that runs past the wall-time limit is answered 413 (the computation
+finishes in its thread and then frees its slot; a certificate computed that way is cached, so
+asking again gets it).  The kernels are loaded in the background at start-up and
 requests wait for that before their clock starts, so that compilation does not count against
 the wall-time limit.
 """
