@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.signal import cont2discrete
 
 import lasalle as L
@@ -110,6 +112,25 @@ def test_semi_implicit_critical_step_matches_closed_form(result):
     assert np.min(np.abs(z + 1.0)) < 1e-5 and np.max(np.abs(z)) == pytest.approx(1.0, abs=1e-5)
     assert result.values["semi_implicit_flip_at_critical_dt"]["k1=2"] is True
     assert result.values["semi_implicit_crossing_multiplier"]["k1=2"] == pytest.approx([-1.0, 0.0], abs=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(k1=st.floats(0.1, 5.0), kp=st.floats(1.0, 100.0))
+def test_semi_implicit_critical_step_closed_form_for_any_gains(k1, kp):
+    plant = L.TwoLinkArm()
+    ctrl = L.PassivityArm(Kp=kp, k1=k1, q_ref=Q_REF)
+    mu = np.linalg.eigvalsh(mass(Q_REF))
+    bound = min(min((-k1 + math.sqrt(k1 * k1 + 4 * kp * m)) / kp, 2 * m / k1) for m in mu)
+    assert F.semi_implicit_critical_step(F.closed_loop_matrix(plant, ctrl)) == pytest.approx(bound, rel=1e-6)
+
+
+def test_linear_window_exists_for_every_studied_Kp(result):
+    mu = np.linalg.eigvalsh(mass(Q_REF))[0]
+    for row in result.values["linear_chattering_window_by_Kp"]:
+        kp = row["Kp"]
+        assert row["lo"] == pytest.approx((-2 + math.sqrt(4 + 4 * kp * mu)) / kp, rel=1e-8)
+        assert row["hi"] == pytest.approx((-1 + math.sqrt(1 + 4 * kp * mu)) / kp, rel=1e-8)
+        assert row["lo"] < row["hi"] and row["low_gain_stable_there"] is True
 
 
 def test_chattering_onset_is_the_linear_flip_bound(result):

@@ -32,7 +32,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -408,6 +408,8 @@ class Settings:
         The chattering test (:func:`classify`).
     digital_divergence_bound : float
         State bound beyond which a digital-controller run counts as diverged (|dq| in rad/s).
+    Kp_study : tuple of float
+        Proportional gains [N m/rad] of the linear window study (the report gives no Kp).
     """
 
     m1: float = 2.5
@@ -433,6 +435,7 @@ class Settings:
     index_threshold: float = 0.5
     persistence_threshold: float = 0.5
     digital_divergence_bound: float = 1e3
+    Kp_study: tuple[float, ...] = (1.0, 3.0, 10.0, 30.0, 100.0)
 
     @classmethod
     def reduced(cls) -> Settings:
@@ -525,19 +528,24 @@ def semi_implicit_step_matrix(A: NDArray[np.float64], h: float) -> NDArray[np.fl
     return np.vstack([top, bottom])
 
 
-def semi_implicit_critical_step(A: NDArray[np.float64], h_max: float, tol: float = 1e-12) -> float:
+def semi_implicit_critical_step(A: NDArray[np.float64], h_max: float | None = None, tol: float = 1e-12) -> float:
     """Smallest ``h`` at which the spectral radius of :func:`semi_implicit_step_matrix` reaches 1 [s].
 
-    Scanned on 4000 steps in ``(0, h_max]``, then bisected to ``tol``.
+    ``h_max`` (default: doubled from the explicit critical step until the step is unstable
+    there) is scanned on 4000 steps, then the first unstable one is bisected to ``tol``.
 
     Raises
     ------
     ParameterError
-        If the loop is stable for every step up to ``h_max``.
+        If the loop is stable for every step up to ``h_max`` (or up to 1e6 s by default).
     """
     def rho(h: float) -> float:
         return float(np.max(np.abs(np.linalg.eigvals(semi_implicit_step_matrix(A, h)))))
 
+    if h_max is None:
+        h_max = explicit_critical_step(np.linalg.eigvals(A))
+        while rho(h_max) <= 1.0 and h_max < 1e6:
+            h_max *= 2.0
     hs = np.linspace(h_max / 4000, h_max, 4000)
     unstable = [h for h in hs if rho(h) > 1.0]
     if not unstable:
@@ -741,7 +749,7 @@ def infer_report_dt(settings: Settings | None = None, progress: Progress = no_pr
         progress(f"two-link: Euler step sweep ({scheme.value})")
         runs[scheme] = {k: _runs(s, k, scheme, grid) for k in s.k1_values}
     A = closed_loop_matrix(s.plant(), s.controller(s.k1_chatter))
-    h_c = semi_implicit_critical_step(A, h_max=4.0 * explicit_critical_step(np.linalg.eigvals(A)))
+    h_c = semi_implicit_critical_step(A)
     return _select_step(s, grid, runs, h_c)
 
 
@@ -779,7 +787,7 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     A = {k: closed_loop_matrix(plant, s.controller(k)) for k in ks}
     lam = {k: np.linalg.eigvals(A[k]) for k in ks}
     h_exp = {k: explicit_critical_step(lam[k]) for k in ks}
-    h_semi = {k: semi_implicit_critical_step(A[k], h_max=4.0 * max(h_exp.values())) for k in ks}
+    h_semi = {k: semi_implicit_critical_step(A[k]) for k in ks}
     v["closed_loop_eigenvalues"] = {
         _key(k): [[float(z.real), float(z.imag)] for z in sorted(lam[k], key=lambda z: (z.real, z.imag))] for k in ks
     }
@@ -793,6 +801,16 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         zc = z[np.argmax(np.abs(z))]
         crossing[k] = [float(zc.real), float(zc.imag)]
     v["semi_implicit_crossing_multiplier"] = {_key(k): crossing[k] for k in ks}
+    # the report gives no Kp: the linear window [h_c(k1_chatter), h_c(k1_nominal)) of steps at
+    # which the chattering gain flips and the nominal one does not, for other Kp
+    window = []
+    for kp in s.Kp_study:
+        sk = Settings(**{**_settings_dict(s), "Kp": kp})
+        hc = {k: semi_implicit_critical_step(closed_loop_matrix(plant, sk.controller(k)))
+              for k in (s.k1_low, s.k1_nominal, s.k1_chatter)}
+        window.append({"Kp": float(kp), "lo": hc[s.k1_chatter], "hi": hc[s.k1_nominal],
+                       "low_gain_stable_there": bool(hc[s.k1_low] > hc[s.k1_nominal])})
+    v["linear_chattering_window_by_Kp"] = window
     v["semi_implicit_flip_at_critical_dt"] = {
         _key(k): bool(abs(crossing[k][1]) < 1e-6 and abs(crossing[k][0] + 1.0) < 1e-6) for k in ks
     }
@@ -918,6 +936,10 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
         _fig_initial_states(s, many, x0s),
     )
     return FindingResult(section=SECTION, values=v, claims=claims, evidence=evidence)
+
+
+def _settings_dict(s: Settings) -> dict[str, Any]:
+    return {f.name: getattr(s, f.name) for f in fields(s)}
 
 
 def _key(k: float) -> str:
