@@ -126,6 +126,9 @@ def test_state_with_positive_V1_dot(result):
     assert x_off[0] - QR == pytest.approx(1.0) and x_off[2] == pytest.approx(k0_(x_off[0], 0.0))
     assert V1_dot_numeric(x_off, tau_lyapunov) == pytest.approx(0.0, abs=1e-8)
     assert v["lyapunov_law_V1_dot_at_offset_rest"] == pytest.approx(0.0, abs=1e-12)
+    # on z = 0 the printed law's V1_dot is -dq^2 (closed form at z = 0): no rise there
+    assert v["V1_dot_max_on_z0_slice"] == pytest.approx(0.0, abs=1e-12)
+    assert V1_dot_numeric((1.0, 0.5, k0_(1.0, 0.5)), tau_printed) == pytest.approx(-0.25, rel=1e-6)
     # m(q) never reaches 1, so the printed law never equals the intended one
     assert v["m_range"] == pytest.approx([P1 - 2 * P3, P1 + 2 * P3])
     assert v["printed_law_equals_intended_somewhere"] is False

@@ -516,12 +516,22 @@ def _compute(s: Settings, plant: ScalarArm, ctrl: dict, pending: Future, progres
         v[f"V1_monitor_rises_from_{name}"] = int(tr.monitor.V_rises[0])
 
     progress("scalar arm: V1_dot sign map")
+    # on the slice xi = k0(q, dq) (z = 0) the printed law's V1_dot is -dq^2: no rise there,
+    # which is why the map is drawn on dq = 0 instead
+    qs = np.linspace(s.q_ref - 2.0, s.q_ref + 2.0, s.map_points)
+    dqs = np.linspace(-2.0, 2.0, s.map_points)
+    Qg, DQ = np.meshgrid(qs, dqs)
+    rep_ctrl = ctrl[BacksteppingLaw.REPORT]
+    K0 = np.asarray(rep_ctrl.k0(plant, np.stack([Qg, DQ, np.zeros_like(Qg)], axis=-1)))
+    vd_z0 = np.asarray(rep_ctrl.V_dot(plant, np.stack([Qg, DQ, K0], axis=-1)))
+    v["V1_dot_max_on_z0_slice"] = float(np.max(vd_z0))
+    v["V1_dot_z0_slice_max_deviation_from_minus_dq2"] = float(np.max(np.abs(vd_z0 + DQ**2)))
     claims = _claims(s, v, h)
     evidence = (
         _fig_q(s, acc, many, intended),
         _fig_tau(s, acc, intended),
         _fig_V1(s, rep, runs_rise),
-        _fig_sign_map(s, plant, ctrl[BacksteppingLaw.REPORT], cx),
+        _fig_sign_map(s, plant, ctrl[BacksteppingLaw.REPORT], cx, v["V1_dot_max_on_z0_slice"]),
     )
     return FindingResult(section=SECTION, values=v, claims=claims, evidence=evidence)
 
@@ -735,7 +745,7 @@ def _fig_V1(s: Settings, rep: Trajectory, runs_rise: dict[str, Trajectory]) -> E
     return _evidence(name="scalar_arm_V1", title="V1 along the printed law", figure=fig, series=series, caption=caption)
 
 
-def _fig_sign_map(s: Settings, plant: ScalarArm, ctrl: BacksteppingScalarArm, cx) -> Evidence:
+def _fig_sign_map(s: Settings, plant: ScalarArm, ctrl: BacksteppingScalarArm, cx, max_z0: float) -> Evidence:
     n = s.map_points
     qs = np.linspace(s.q_ref - 2.0, s.q_ref + 2.0, n)
     xis = np.linspace(-8.0, 8.0, n)
@@ -759,7 +769,8 @@ def _fig_sign_map(s: Settings, plant: ScalarArm, ctrl: BacksteppingScalarArm, cx
     ax.legend(fontsize=7, loc="upper right")
     caption = (
         f"V1_dot = dV1/dt along the closed loop under the printed law, from the controller's analytic rate, on a "
-        f"{n} x {n} grid of (q [rad], xi [N m]) at dq = 0 rad/s, q_r = {s.q_ref:g} rad, p1 = {s.p1:g}, p3 = {s.p3:g} kg m^2."
+        f"{n} x {n} grid of (q [rad], xi [N m]) at dq = 0 rad/s, q_r = {s.q_ref:g} rad, p1 = {s.p1:g}, p3 = {s.p3:g} kg m^2. "
+        f"On the slice xi = k0(q, dq) (z = 0) its largest value is {max_z0:.3g}, so V1 rises only off z = 0."
     )
     series = {"q_rad": Q.ravel(), "xi_Nm": XI.ravel(), "V1_dot": Vd.ravel()}
     return _evidence(name="scalar_arm_V1_dot_sign_map", title="Where V1 rises", figure=fig, series=series,
