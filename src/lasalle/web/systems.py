@@ -75,10 +75,9 @@ _OPTION = re.compile(r"--(no-)?([a-z][a-z0-9]*(?:-[a-z0-9]+)*)")
 
 
 def _field_of(option: str) -> str:
+    """The request field of a CLI option name (``q-ref`` -> ``params.q_ref``, ``dt`` -> ``dt``)."""
     name = option.replace("-", "_")
-    if name == "attitude_law" or name not in INTEGRATION_FIELDS:
-        return f"params.{name}"
-    return name
+    return name if name in INTEGRATION_FIELDS else f"params.{name}"
 
 
 def translate(err: cli.CliError) -> InputError:
