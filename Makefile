@@ -32,7 +32,7 @@ $(CHROMIUM):
 	$(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium
 
 test: $(STAMP) | $(CHROMIUM)
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	LASALLE_REQUIRE_BROWSER=1 $(BIN)/python -m pytest $(PYTEST_ARGS)
 
 report: $(STAMP)
 	$(BIN)/python -m lasalle report --out report/

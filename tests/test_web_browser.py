@@ -25,6 +25,10 @@ from lasalle.web.server import serve_in_thread
 
 CHROMIUM = "/usr/bin/chromium"
 
+# `make test` installs chromium first and sets LASALLE_REQUIRE_BROWSER=1, so there a missing
+# browser fails the suite; a bare `pytest` elsewhere skips these tests and says why.
+if os.environ.get("LASALLE_REQUIRE_BROWSER") == "1" and not os.path.exists(CHROMIUM):
+    raise RuntimeError(f"LASALLE_REQUIRE_BROWSER=1 but Debian's chromium is not at {CHROMIUM}")
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"needs Debian's chromium at {CHROMIUM}")
 
 #: Wait for a page's simulation or certificate [ms]: a loaded 2-core machine, cold SymPy.
