@@ -278,15 +278,26 @@ def intended_tau(plant: ScalarArm, controller: BacksteppingScalarArm, x: NDArray
 
     ``x (..., 3) -> (...)``; ``k0``, ``k0_dot`` and ``m`` are the plant's and controller's formulas.
     """
+    return _intended_law(plant, controller)(x)
+
+
+def _intended_law(plant: ScalarArm, controller: BacksteppingScalarArm):
+    """:func:`intended_tau` with the formulas bound once (a right-hand side called thousands of times)."""
     from .._formula import pure
     from ..controllers import backstepping as bs
+    from ..plants import scalar_arm as sa
 
-    x = np.asarray(x, dtype=np.float64)
-    q, dq, xi = x[..., 0], x[..., 1], x[..., 2]
     pp, pc = plant.params(), controller.params()
-    m = plant.mass(q)
-    z = xi - pure(bs.virtual_control)(pp, pc, q, dq)
-    return pure(bs.virtual_control_rate)(pp, pc, q, dq, xi) - dq / m - z / m**2
+    mass, k0, k0_dot = pure(sa.mass), pure(bs.virtual_control), pure(bs.virtual_control_rate)
+
+    def tau(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        x = np.asarray(x, dtype=np.float64)
+        q, dq, xi = x[..., 0], x[..., 1], x[..., 2]
+        m = mass(pp, q)
+        z = xi - k0(pp, pc, q, dq)
+        return k0_dot(pp, pc, q, dq, xi) - dq / m - z / m**2
+
+    return tau
 
 
 def simulate_intended(s: Settings, t_final: float, t_eval: NDArray[np.float64]) -> Trajectory:
@@ -306,16 +317,21 @@ def simulate_intended(s: Settings, t_final: float, t_eval: NDArray[np.float64]) 
     from scipy.integrate import solve_ivp
 
     plant, ctrl = s.plant(), s.controller(BacksteppingLaw.REPORT)
+    law = _intended_law(plant, ctrl)
+    from .._formula import pure
+    from ..plants import scalar_arm as sa
+
+    acc, pp = pure(sa.acceleration), plant.params()
 
     def f(t, x):
-        return plant.dynamics(x, np.array([intended_tau(plant, ctrl, x)]))
+        return np.array([x[1], acc(pp, x[0], x[1], x[2]), law(x)])
 
     sol = solve_ivp(f, (0.0, t_final), [s.q0, 0.0, 0.0], method="DOP853", rtol=s.rtol, atol=s.atol, t_eval=t_eval)
     if not sol.success:
         raise ParameterError(f"the intended law's integration failed: {sol.message}")
     x = sol.y.T[None]
     return Trajectory(
-        t=np.asarray(sol.t), x=x, u=intended_tau(plant, ctrl, x)[..., None], V=np.asarray(ctrl.V(plant, x)),
+        t=np.asarray(sol.t), x=x, u=law(x)[..., None], V=np.asarray(ctrl.V(plant, x)),
         status=np.zeros(1, dtype=np.int64), t_end=np.array([t_final]), n_steps=np.array([sol.nfev // 12]),  # DOP853: 12 evaluations a step
         n_rejected=np.zeros(1, dtype=np.int64), plant=plant, controller=ctrl,
         solver=_ScipySolver(rtol=s.rtol, atol=s.atol),

@@ -532,7 +532,7 @@ def semi_implicit_critical_step(A: NDArray[np.float64], h_max: float | None = No
     """Smallest ``h`` at which the spectral radius of :func:`semi_implicit_step_matrix` reaches 1 [s].
 
     ``h_max`` (default: doubled from the explicit critical step until the step is unstable
-    there) is scanned on 4000 steps, then the first unstable one is bisected to ``tol``.
+    there) is scanned on 400 steps, then the first unstable one is bisected to ``tol``.
 
     Raises
     ------
@@ -546,11 +546,10 @@ def semi_implicit_critical_step(A: NDArray[np.float64], h_max: float | None = No
         h_max = explicit_critical_step(np.linalg.eigvals(A))
         while rho(h_max) <= 1.0 and h_max < 1e6:
             h_max *= 2.0
-    hs = np.linspace(h_max / 4000, h_max, 4000)
-    unstable = [h for h in hs if rho(h) > 1.0]
-    if not unstable:
+    hs = np.linspace(h_max / 400, h_max, 400)
+    hi = next((h for h in hs if rho(h) > 1.0), None)
+    if hi is None:
         raise ParameterError(f"semi-implicit Euler is stable for every step up to h_max = {h_max} s; raise h_max")
-    hi = unstable[0]
     lo = hi - (hs[1] - hs[0])
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
