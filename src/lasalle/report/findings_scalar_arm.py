@@ -590,8 +590,9 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
             f"SymPy: for any tau, V1_dot = {v['V1_dot_any_tau']}; the report's second term is {v['report_narrative_second_term']} "
             f"and drops the factor ({v['report_narrative_dropped_factor']}). Its own condition gives tau = "
             f"{v['report_intended_tau']} and V1_dot = {v['report_intended_V1_dot']} <= 0; the printed tau differs "
-            f"from it by {v['printed_minus_intended_tau']}, zero only where m(q) = 1 (m(q) spans "
-            f"[{v['m_range'][0]:.4g}, {v['m_range'][1]:.4g}] kg m^2)"
+            f"from it by {v['printed_minus_intended_tau']}, which vanishes at every dq and e only where m(q) = 1, "
+            f"{'reached' if v['printed_law_equals_intended_somewhere'] else 'never reached'}: m(q) spans "
+            f"[{v['m_range'][0]:.4g}, {v['m_range'][1]:.4g}] kg m^2"
         ),
         holds=bool(v["report_narrative_V1_dot_correct"]),
         evidence=("scalar_arm_V1_dot_sign_map",),
