@@ -51,10 +51,10 @@ def _ics(runs: int, seed: int = 0) -> ICRandom:
     return ICRandom(n, seed, {"q1": (-np.pi, np.pi), "q2": (-np.pi, np.pi)})
 
 
-def _runs_of_sweep(runs: int) -> tuple[list, np.ndarray]:
+def _runs_of_sweep(runs: int, seed: int) -> tuple[list, np.ndarray]:
     """The sweep's runs in its own order: per-run controllers and initial states."""
     plant, base = L.TwoLinkArm(), L.PassivityArm()
-    pts = _ics(runs).points(plant)
+    pts = _ics(runs, seed).points(plant)
     ctrls = []
     for k1 in GRID[0].values:
         for kp in GRID[1].values:
@@ -64,42 +64,53 @@ def _runs_of_sweep(runs: int) -> tuple[list, np.ndarray]:
     return per_run, x0
 
 
-def throughput(runs: int, chunk_runs: int, points: int) -> None:
+def _plain(ctrls: list, x0: np.ndarray, chunk_runs: int, t_eval: np.ndarray, with_metrics: bool) -> float:
     plant = L.TwoLinkArm()
-    t_eval = np.linspace(0.0, T_FINAL, points)
-    # warm-up: compile (or load) the kernel outside the timings
-    L.simulate(plant, L.PassivityArm(), np.zeros((2, 4)) + 0.1, 1.0, solver=SOLVER)
-    ctrls, x0 = _runs_of_sweep(runs)
-    B = x0.shape[0]
-
     t = time.perf_counter()
-    for lo in range(0, B, chunk_runs):
-        L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER, t_eval=t_eval)
-    t_plain = time.perf_counter() - t
-
-    t = time.perf_counter()
-    for lo in range(0, B, chunk_runs):
+    for lo in range(0, x0.shape[0], chunk_runs):
         tr = L.simulate(plant, ctrls[lo:lo + chunk_runs], x0[lo:lo + chunk_runs], T_FINAL, solver=SOLVER,
                         t_eval=t_eval)
-        for f in METRIC_FUNCTIONS:
-            f(tr)
-    t_metrics = time.perf_counter() - t
+        if with_metrics:
+            for f in METRIC_FUNCTIONS:
+                f(tr)
+    return time.perf_counter() - t
 
+
+def _sweep(runs: int, seed: int, chunk_runs: int, t_eval: np.ndarray) -> float:
     out = Path(tempfile.mkdtemp(prefix="lasalle-bench-sweep-"))
     try:
         t = time.perf_counter()
-        res = sweep(plant, L.PassivityArm(), GRID, _ics(runs), METRICS, out=out / "s", t_final=T_FINAL,
-                    solver=SOLVER, t_eval=t_eval, chunk_runs=chunk_runs)
-        t_sweep = time.perf_counter() - t
+        res = sweep(L.TwoLinkArm(), L.PassivityArm(), GRID, _ics(runs, seed), METRICS, out=out / "s",
+                    t_final=T_FINAL, solver=SOLVER, t_eval=t_eval, chunk_runs=chunk_runs)
+        dt = time.perf_counter() - t
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    assert res.n_runs == B
-    print(f"throughput: {B} two-link runs, 10 s each, rtol 1e-6, {points} output points, chunks of {chunk_runs}")
-    print(f"  plain simulate (batches of {chunk_runs}):          {B / t_plain:9.0f} runs/s  ({t_plain:.1f} s)")
-    print(f"  plain simulate + the 4 metric functions:   {B / t_metrics:9.0f} runs/s  ({t_metrics:.1f} s)")
-    print(f"  lasalle.sweep (metrics, Zarr store):       {B / t_sweep:9.0f} runs/s  ({t_sweep:.1f} s)")
-    print(f"  sweep / plain simulate:                    {t_sweep / t_plain:9.3f}  (target < 1.10)")
-    print(f"  sweep / (simulate + metrics):              {t_sweep / t_metrics:9.3f}  (the store and bookkeeping)")
+    assert res.runs_computed == runs
+    return dt
+
+
+def throughput(runs: int, chunk_runs: int, points: int, rounds: int) -> None:
+    """The three variants on the same runs, interleaved in ``rounds`` rounds (the order rotating),
+    so that a change of the machine's load hits all three alike."""
+    t_eval = np.linspace(0.0, T_FINAL, points)
+    L.simulate(L.TwoLinkArm(), L.PassivityArm(), np.zeros((2, 4)) + 0.1, 1.0, solver=SOLVER)  # compile/load
+    per = runs // rounds
+    times = np.zeros((rounds, 3))
+    for r in range(rounds):
+        ctrls, x0 = _runs_of_sweep(per, seed=r)
+        for k in np.roll(np.arange(3), r):
+            times[r, k] = (_sweep(per, r, chunk_runs, t_eval) if k == 2
+                           else _plain(ctrls, x0, chunk_runs, t_eval, with_metrics=bool(k)))
+    B = per * rounds
+    tot = times.sum(axis=0)
+    ratio = np.median(times[:, 2] / times[:, 0]), np.median(times[:, 2] / times[:, 1])
+    print(f"throughput: {B} two-link runs ({rounds} rounds), 10 s each, rtol 1e-6, {points} output points, "
+          f"chunks of {chunk_runs}")
+    print(f"  plain simulate (batches of {chunk_runs}):          {B / tot[0]:9.0f} runs/s  ({tot[0]:.1f} s)")
+    print(f"  plain simulate + the 4 metric functions:   {B / tot[1]:9.0f} runs/s  ({tot[1]:.1f} s)")
+    print(f"  lasalle.sweep (metrics, Zarr store):       {B / tot[2]:9.0f} runs/s  ({tot[2]:.1f} s)")
+    print(f"  sweep / plain simulate:                    {ratio[0]:9.3f}  (median over rounds; target < 1.10)")
+    print(f"  sweep / (simulate + metrics):              {ratio[1]:9.3f}  (the store and bookkeeping)")
 
 
 def _memory_child(runs: int, chunk_runs: int) -> None:
@@ -127,8 +138,9 @@ def memory(runs: int, chunk_sizes: list[int]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=100_000, help="runs of the throughput sweep (a multiple of 100)")
+    ap.add_argument("--runs", type=int, default=100_000, help="runs of the throughput sweep (a multiple of 100 x rounds)")
     ap.add_argument("--chunk-runs", type=int, default=1000, help="runs per chunk of the throughput sweep")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the throughput runs")
     ap.add_argument("--points", type=int, nargs="+", default=[1001, 101],
                     help="output points of the throughput runs (one measurement each; 1001 is simulate's default)")
     ap.add_argument("--memory-runs", type=int, default=1_000_000, help="runs of the memory sweep (0: skip)")
@@ -139,7 +151,7 @@ def main() -> None:
         _memory_child(*a.memory_child)
         return
     for points in a.points:
-        throughput(a.runs, a.chunk_runs, points)
+        throughput(a.runs, a.chunk_runs, points, a.rounds)
     if a.memory_runs:
         memory(a.memory_runs, a.memory_chunks)
 
