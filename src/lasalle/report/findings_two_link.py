@@ -987,13 +987,15 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
         evidence=("two_link_initial_states_error",),
     ))
     ok1, ok2 = _round_to_report(u1, 20.0), _round_to_report(u2, 5.0)
+    is_gravity = bool(np.max(np.abs(v["u_final_minus_g"])) <= 1e-3 * np.max(np.abs(v["g_at_q_ref"])))
     c.append(Claim(
         section=SECTION,
         report="\"u_1 stabilizes at approximately 20 N-m and u_2 stabilizes at approximately 5 N-m\"",
         measured=(
             f"u(t_final = {s.t_final:g} s) = [{u1:.4g}, {u2:.4g}] N m ({tol}) against g(q_r) = [{g1:.4g}, {g2:.4g}] "
-            f"N m from the plant's gravity formula: the steady torque is the gravity torque at q_r "
-            f"(u - g = [{v['u_final_minus_g'][0]:.2g}, {v['u_final_minus_g'][1]:.2g}] N m); "
+            f"N m from the plant's gravity formula"
+            + (": the steady torque is the gravity torque at q_r" if is_gravity else "")
+            + f" (u - g = [{v['u_final_minus_g'][0]:.2g}, {v['u_final_minus_g'][1]:.2g}] N m); "
             f"rounded to the report's digits: {'yes' if ok1 else 'no'} and {'yes' if ok2 else 'no'}"
         ),
         holds=ok1 and ok2,
