@@ -202,6 +202,16 @@ def test_steps_at_the_report_step(result):
     assert v["report_dt_source"] == "findings_two_link.infer_report_dt(Settings.reduced())"
     assert v["settling_steps_at_report_dt"]["lyapunov"] == pytest.approx(v["settling_time"]["lyapunov"] / h)
     assert v["settling_steps_at_report_dt"]["report"] is None
+    # the report's loop written here: xi and dq first, then q with the new dq
+    x = np.array([1.0, 0.0, 0.0])
+    e = [abs(x[0] - QR)]
+    for _ in range(int(F.Settings.reduced().t_final / h)):
+        tau = tau_lyapunov(x)
+        dq = x[1] + h * ddq_(x)
+        x = np.array([x[0] + h * dq, dq, x[2] + h * tau])
+        e.append(abs(x[0] - QR))
+    last = np.flatnonzero(np.array(e) > 0.02 * 0.7)[-1]  # the crossing lies in step (last, last + 1]
+    assert last <= v["settling_steps_report_loop"]["lyapunov"] <= last + 1
 
 
 # --- the result as the page builder reads it ------------------------------------------------

@@ -168,6 +168,24 @@ def test_report_loop_matches_an_independent_loop():
     assert tr.t.shape == (us.shape[0] + 1,) and tr.x.shape == (1, us.shape[0] + 1, 4)
 
 
+def test_report_loop_on_the_rigid_body_advances_rho_with_the_new_rate():
+    # the generic path (positions' rate from the plant's equation at the new rates), against
+    # the report's rigid body written here: rho' = (I + [rho]x + rho rho^T) w, J w' = -w x Jw + u
+    J = np.array([[20.85, 1.2, 0.9], [1.2, 17.85, 1.4], [0.9, 1.4, 15.85]])
+    plant, ctrl = L.RigidBody(), L.PassivityAttitude()
+    x = np.array([-0.02, 0.0, 0.045, 0.004, -0.007, 0.017])
+    dt, n = 0.064, 50
+    tr = F.report_loop(plant, ctrl, [x], n * dt, dt, n_positions=3)
+    for _ in range(n):
+        rho, w = x[:3], x[3:]
+        u = np.asarray(ctrl.u(plant, x))
+        w_new = w + dt * np.linalg.solve(J, u - np.cross(w, J @ w))
+        skew = np.array([[0, -rho[2], rho[1]], [rho[2], 0, -rho[0]], [-rho[1], rho[0], 0]])
+        rho_new = rho + dt * (np.eye(3) + skew + np.outer(rho, rho)) @ w_new
+        x = np.concatenate([rho_new, w_new])
+    np.testing.assert_allclose(tr.x[0, -1], x, rtol=1e-10, atol=1e-14)
+
+
 def test_inferred_step_reproduces_the_reports_statements(result):
     v = result.values
     h = v["report_euler_dt"]
