@@ -104,7 +104,7 @@ class Settings:
     report_iterations: int = 100
     search_samples: int = 4096
     search_starts: int = 8
-    map_points: int = 161
+    map_points: int = 121
 
     @classmethod
     def reduced(cls) -> Settings:
