@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import multiprocessing
 import hashlib
 import importlib
 import json
@@ -28,6 +29,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,7 +40,9 @@ from ..errors import LasalleError, ParameterError
 from ..sim import Dopri5
 from . import cases as C
 from ._finding import Evidence, FindingResult
-from .figures import FigureRuns, draw_figure, figure_metrics, figure_series, measured_line, report_figures, run_figure
+from .figures import (
+    draw_figure, figure_metrics, figure_series, input_units, measured_line, report_figures, run_figure,
+)
 
 #: The finding modules, in the order they run (two_link first: it infers the Euler step the
 #: "as in the report" figures use).
@@ -78,6 +82,9 @@ class ReportSettings:
         The settings of each finding module (default: each module's ``Settings()``).
     pdf : bool
         Also write ``report.pdf``.
+    workers : int
+        Processes that compute findings and figures side by side (0: one per CPU core; 1: all
+        in this process).  Not an input of the results, so not hashed.
     only : tuple of str
         Build only these report figures (names of :func:`~lasalle.report.figures.report_figures`);
         empty: all of them.  For previews and tests; the findings are always computed.
@@ -89,9 +96,12 @@ class ReportSettings:
     findings: tuple[tuple[str, Any], ...] = ()
     pdf: bool = True
     only: tuple[str, ...] = ()
+    workers: int = 0
 
     def __post_init__(self) -> None:
         names = [s.name for s in report_figures()]
+        if not isinstance(self.workers, int) or self.workers < 0:
+            raise ParameterError(f"workers must be an integer >= 0 (0: one per core); got {self.workers!r}")
         unknown = [n for n in self.only if n not in names]
         if unknown:
             raise ParameterError(f"only must name report figures {names}; got unknown {unknown}")
@@ -171,11 +181,30 @@ def inputs_hash(record: Mapping[str, Any]) -> str:
 
 @dataclass(frozen=True, kw_only=True)
 class FigureResult:
-    """One report figure as built: the runs, the metrics table, the files."""
+    """One report figure as built (in a worker process): the table, the measurement, the files.
 
-    runs: FigureRuns
+    Attributes
+    ----------
+    spec : FigureSpec
+        The figure (looked up again in the parent process: specs hold functions).
+    metrics : list of dict
+        :func:`~lasalle.report.figures.figure_metrics`.
+    measured : str
+        :func:`~lasalle.report.figures.measured_line`.
+    units : (str, str)
+        Units of peak |u| and of the input energy.
+    files : dict rel path -> bytes
+        PNG, SVG, series CSV and metrics CSV.
+    figure : matplotlib Figure
+        The drawn figure (for the PDF).
+    """
+
+    spec: Any
     metrics: list[dict[str, Any]]
     measured: str
+    units: tuple[str, str]
+    files: dict[str, bytes]
+    figure: Any
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -358,15 +387,39 @@ def build_report(
                             files=tuple(out / f for f in man["files"]), seconds=time.perf_counter() - t0)
     out.mkdir(parents=True, exist_ok=True)
     _remove_previous(out)
+    drawn_results: dict[str, FigureResult] = {}
 
-    results: list[FindingResult] = []
-    for name in FINDING_MODULES:
-        on_step(f"finding: {name.removeprefix('findings_').replace('_', '-')}", 0)
-        mod = finding_module(name)
-        res = mod.compute(settings.finding_settings(name),
-                          progress=lambda msg, _n=name: on_step(f"{_n.removeprefix('findings_')}: {msg}", 0))
-        results.append(res)
-        on_step(f"finding {name} done", 1)
+    written: dict[str, Path] = {}
+
+    def put(rel: str, data: bytes) -> None:
+        written[rel] = _write_atomic(out / rel, data)
+
+    with _executor(settings.workers) as pool:
+        todo = {pool.submit(_finding_task, name, settings.finding_settings(name)): name for name in FINDING_MODULES}
+        for name in FINDING_MODULES:
+            on_step(f"finding: {name.removeprefix('findings_').replace('_', '-')}", 0)
+        done: dict[str, tuple[FindingResult, dict[str, bytes]]] = {}
+        figure_jobs: dict[Any, str] = {}
+        specs = settings.figure_specs()
+        while todo or figure_jobs:
+            finished, _ = wait([*todo, *figure_jobs], return_when=FIRST_COMPLETED)
+            for fut in finished:
+                if fut in todo:
+                    name = todo.pop(fut)
+                    done[name] = fut.result()
+                    on_step(f"finding {name.removeprefix('findings_')} done", 1)
+                    if name == FINDING_MODULES[0]:
+                        report_dt = _report_dt(done[name][0])
+                        for spec in specs:
+                            job = pool.submit(_figure_task, spec.name, dict(settings.t_final), report_dt,
+                                              settings.rtol, settings.atol)
+                            figure_jobs[job] = spec.name
+                else:
+                    figure_jobs.pop(fut)
+                    fres = fut.result()
+                    on_step(f"figure {fres.spec} done", 1)
+                    drawn_results[fres.spec] = fres
+    results = [done[name][0] for name in FINDING_MODULES]
     evidence: list[Evidence] = [e for r in results for e in r.evidence]
     names = [e.name for e in evidence]
     dup = sorted({n for n in names if names.count(n) > 1})
@@ -374,35 +427,15 @@ def build_report(
         raise LasalleError(f"evidence names must be unique over the findings; repeated: {dup}")
     findings = _findings_json(results, record, digest)
     check_json_values(findings)
-    report_dt = float(findings["two_link"]["report_euler_dt"])
-
-    accurate = Dopri5(rtol=settings.rtol, atol=settings.atol)
-    written: dict[str, Path] = {}
-
-    def put(rel: str, data: bytes) -> None:
-        written[rel] = _write_atomic(out / rel, data)
-
-    figs: list[FigureResult] = []
-    drawn: dict[str, Any] = {}
-    for spec in settings.figure_specs():
-        on_step(f"figure {spec.name}", 0)
-        fr = run_figure(spec, report_dt=report_dt, accurate=accurate)
-        fig = draw_figure(fr)
-        put(f"figures/{spec.name}.png", _figure_bytes(fig, "png"))
-        put(f"figures/{spec.name}.svg", _figure_bytes(fig, "svg"))
-        rows = figure_metrics(fr)
-        put(f"data/{spec.name}.csv", _csv_bytes(figure_series(fr)))
-        put(f"data/{spec.name}_metrics.csv", _rows_csv(rows))
-        figs.append(FigureResult(runs=fr, metrics=rows, measured=measured_line(fr)))
-        drawn[spec.name] = fig
-        on_step(f"figure {spec.name} done", 1)
-
+    by_name = {s.name: s for s in specs}
+    figs = [dataclasses.replace(drawn_results[s.name], spec=by_name[s.name]) for s in specs]
+    for f in figs:
+        for rel, data in f.files.items():
+            put(rel, data)
     on_step("evidence figures", 0)
-    for e in evidence:
-        stem = evidence_stem(e.name)
-        put(f"figures/{stem}.png", _figure_bytes(e.figure, "png"))
-        put(f"figures/{stem}.svg", _figure_bytes(e.figure, "svg"))
-        put(f"data/{stem}.csv", _csv_bytes(e.series))
+    for name in FINDING_MODULES:
+        for rel, data in done[name][1].items():
+            put(rel, data)
     on_step("evidence figures done", 1)
 
     put("findings.json", (json.dumps(findings, indent=2, allow_nan=False) + "\n").encode())
@@ -411,7 +444,7 @@ def build_report(
 
     put("index.html", render_page(figs, results, findings, out_files=written).encode())
     if settings.pdf:
-        put("report.pdf", render_pdf(figs, results, findings, figures=drawn))
+        put("report.pdf", render_pdf(figs, results, findings))
     on_step("page done", 1)
     manifest = {
         "inputs_hash": digest, "inputs": record,
@@ -420,6 +453,72 @@ def build_report(
     _write_atomic(out / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
     return ReportResult(out=out, up_to_date=False, inputs_hash=digest, findings=findings,
                         files=tuple(written.values()), seconds=time.perf_counter() - t0, figures=tuple(figs))
+
+
+def _report_dt(res: FindingResult) -> float:
+    dt = res.values.get("report_euler_dt")
+    if not isinstance(dt, float) or not math.isfinite(dt) or dt <= 0:
+        raise LasalleError(f"findings.two_link.report_euler_dt must be a positive step [s]; got {dt!r}")
+    return dt
+
+
+def _finding_task(name: str, settings: Any) -> tuple[FindingResult, dict[str, bytes]]:
+    """Compute finding ``name`` and render its evidence (PNG, SVG, CSV), in a worker process."""
+    res = finding_module(name).compute(settings)
+    files: dict[str, bytes] = {}
+    for e in res.evidence:
+        stem = evidence_stem(e.name)
+        files[f"figures/{stem}.png"] = _figure_bytes(e.figure, "png")
+        files[f"figures/{stem}.svg"] = _figure_bytes(e.figure, "svg")
+        files[f"data/{stem}.csv"] = _csv_bytes(e.series)
+    return res, files
+
+
+def _figure_task(name: str, t_final: dict[str, float], report_dt: float, rtol: float, atol: float) -> FigureResult:
+    """Simulate, draw and render report figure ``name``, in a worker process.
+
+    The returned ``spec`` is the figure's name (specs hold functions and do not pickle); the
+    parent puts the spec back.
+    """
+    spec = next(s for s in report_figures(t_final=t_final) if s.name == name)
+    fr = run_figure(spec, report_dt=report_dt, accurate=Dopri5(rtol=rtol, atol=atol))
+    fig = draw_figure(fr)
+    rows = figure_metrics(fr)
+    plant = spec.cases[0].plant
+    files = {
+        f"figures/{name}.png": _figure_bytes(fig, "png"),
+        f"figures/{name}.svg": _figure_bytes(fig, "svg"),
+        f"data/{name}.csv": _csv_bytes(figure_series(fr)),
+        f"data/{name}_metrics.csv": _rows_csv(rows),
+    }
+    return FigureResult(spec=name, metrics=rows, measured=measured_line(fr), units=input_units(plant), files=files,
+                        figure=fig)
+
+
+class _InProcess:
+    """The executor of ``workers = 1``: each task runs at submit, in this process."""
+
+    def __enter__(self) -> _InProcess:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        return None
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as e:  # re-raised by fut.result() in the caller
+            fut.set_exception(e)
+        return fut
+
+
+def _executor(workers: int) -> Any:
+    n = workers or os.cpu_count() or 1
+    if n == 1:
+        return _InProcess()
+    # spawn: the parent may hold Numba's and the thread pool's threads, which fork would copy
+    return ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
 
 
 #: Evidence figures are written as ``figures/finding_<name>.png`` (and ``data/finding_<name>.csv``),

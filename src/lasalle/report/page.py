@@ -21,7 +21,6 @@ from matplotlib.figure import Figure
 
 from ._finding import FindingResult
 from .build import evidence_stem
-from .figures import input_units
 
 SECTIONS = (
     ("two_link", "I. Two-link manipulator: passivity-based control"),
@@ -71,9 +70,8 @@ def _num(v: Any, fmt: str = ".4g") -> str:
     return _e(v)
 
 
-def _metrics_table(fr: Any, rows: Sequence[Mapping[str, Any]]) -> str:
-    plant = next(iter(next(iter(fr.runs.values())).values())).plant
-    pu, en = input_units(plant)
+def _metrics_table(units: tuple[str, str], rows: Sequence[Mapping[str, Any]]) -> str:
+    pu, en = units
     head = ("mode", "case", "x0", "2 % settling [s]", "overshoot [%]", f"peak |u| [{pu}]",
             f"&int;|u|&sup2;dt [{en}]", "final error", "chattering index [-]", "steps", "status")
     out = ["<table><tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>"]
@@ -126,16 +124,16 @@ def render_page(
         f"{counts['fails']}, {_verdict(None)} {counts['ambiguous']}.</p>",
         _claims_table(claims),
     ]
-    by_section = {s: [f for f in figs if f.runs.spec.section == s] for s, _ in SECTIONS}
+    by_section = {s: [f for f in figs if f.spec.section == s] for s, _ in SECTIONS}
     for section, heading in SECTIONS:
         parts.append(f"<h2 id='{section}'>{_e(heading)}</h2>")
         for f in by_section[section]:
-            spec = f.runs.spec
+            spec = f.spec
             parts.append(f"<h3 id='{_e(spec.name)}'>{_e(spec.title)}</h3>")
             parts.append(f"<blockquote>report: &ldquo;{_e(spec.report_says)}&rdquo;</blockquote>")
             parts.append(f"<div class='measured'>measured: {_e(f.measured)}</div>")
             parts.append(_img(out_files, spec.name, spec.title))
-            parts.append(_metrics_table(f.runs, f.metrics))
+            parts.append(_metrics_table(f.units, f.metrics))
         parts.append(f"<h3>Findings ({_e(section.replace('_', ' '))})</h3>")
         for r in (r for r in results if r.section == section):
             for c in r.claims:
@@ -175,10 +173,7 @@ def _text_page(lines: Sequence[str], title: str) -> Figure:
     return fig
 
 
-def render_pdf(
-    figs: Sequence[Any], results: Sequence[FindingResult], findings: Mapping[str, Any], *,
-    figures: Mapping[str, Figure],
-) -> bytes:
+def render_pdf(figs: Sequence[Any], results: Sequence[FindingResult], findings: Mapping[str, Any]) -> bytes:
     """``report.pdf``: a page of claims, then every report figure and every evidence figure."""
     buf = io.BytesIO()
     with PdfPages(buf, metadata={"Title": "SC602 report, reproduced and audited by lasalle"}) as pdf:
@@ -190,8 +185,7 @@ def render_pdf(
         for i in range(0, max(len(lines), 1), chunk):
             pdf.savefig(_text_page(lines[i:i + chunk], "Claims of the course report and what lasalle measured"))
         for f in figs:
-            fig = figures[f.runs.spec.name]
-            pdf.savefig(fig)
+            pdf.savefig(f.figure)
         for r in results:
             for ev in r.evidence:
                 pdf.savefig(ev.figure)
