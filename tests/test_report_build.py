@@ -81,7 +81,7 @@ FEW = ("two_link_u", "two_link_initial_states", "scalar_arm_q", "rigid_body_norm
 
 
 def _settings(**kw):
-    base = dict(rtol=1e-6, atol=1e-9, t_final=tuple(SHORT.items()), pdf=False, only=FEW)
+    base = dict(rtol=1e-6, atol=1e-9, t_final=tuple(SHORT.items()), pdf=False, only=FEW, workers=1)
     base.update(kw)
     return B.ReportSettings(**base)
 
