@@ -197,9 +197,6 @@ def derive() -> Derivation:
     def same(expr, closed) -> bool:
         return bool(sp.simplify((expr - closed).subs(xi, z + k0)) == 0)
 
-    def show(closed):  # printed with the symbols m = m(q), e = q - q_r, k0_dot
-        return str(closed)
-
     tau_r = symbolic(bs.backstepping_control)(pp, pc[BacksteppingLaw.REPORT], q, dq, xi)
     tau_l = symbolic(bs.backstepping_control)(pp, pc[BacksteppingLaw.LYAPUNOV], q, dq, xi)
     report_closed = -dq**2 - z**2 / M**2 + (M - 1) * z * (2 * dq + E) / M**2
@@ -214,20 +211,20 @@ def derive() -> Derivation:
     pos_closed = (M - 2) / M**2
     m_at = m.subs(q, qr - 1)
     return Derivation(
-        V1_dot_report_law=show(report_closed),
+        V1_dot_report_law=str(report_closed),
         V1_dot_report_law_holds=same(v_dot(tau_r), report_closed.xreplace(subs)),
-        V1_dot_lyapunov_law=show(lyap_closed),
+        V1_dot_lyapunov_law=str(lyap_closed),
         V1_dot_lyapunov_law_holds=same(v_dot(tau_l), lyap_closed),
-        V1_dot_general=show(general_closed),
+        V1_dot_general=str(general_closed),
         V1_dot_general_holds=same(v_dot(tau), general_closed.xreplace(subs)),
-        narrative_term=show(z / M),
+        narrative_term=str(z / M),
         narrative_term_holds=same(narrative, (z / M).xreplace(subs)),
         dropped_factor=str(sp.expand(sp.simplify((general_closed + dq**2) / (z / M)))),
         narrative_equation_holds=same(v_dot(tau), -dq**2 + narrative),
-        intended_tau=show(intended_tau),
-        intended_V1_dot=show(intended_closed),
+        intended_tau=str(intended_tau),
+        intended_V1_dot=str(intended_closed),
         intended_V1_dot_holds=same(v_dot(intended_tau.xreplace(subs)), intended_closed.xreplace(subs)),
-        printed_minus_intended=show(diff_closed),
+        printed_minus_intended=str(diff_closed),
         printed_minus_intended_holds=same(tau_r - intended_tau.xreplace(subs), diff_closed.xreplace(subs)),
         positive_state_V1_dot=f"{pos_closed} with m = m(q_r - 1)",
         positive_state_holds=bool(sp.simplify(v_dot(tau_r).subs(at) - pos_closed.subs(M, m_at)) == 0),
