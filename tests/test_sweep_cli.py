@@ -118,13 +118,15 @@ def _signal_after(p: subprocess.Popen, out: Path, markers: int, sig: int) -> int
 
 def test_kill_9_then_ctrl_c_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     grid, ic = ["k1=0.5:3:4", "Kp=log:2:50:4"], ["q1=-3:3:15", "q2=-3:3:10"]  # 2400 runs
-    n = ChunkPlan((4, 4, 15, 10), 100).n_chunks  # blocks (1, 1, 10, 10): 32 chunks
+    # blocks (1, 1, 5, 10): 48 chunks, so that even a fast machine spends seconds on their writes
+    n = ChunkPlan((4, 4, 15, 10), 50).n_chunks
     out = tmp_path / "s"
-    args = ["sweep", "two-link", "--out", str(out), "--t-final", "10", "--chunk-runs", "100", "--metrics", METRICS]
+    args = ["sweep", "two-link", "--out", str(out), "--t-final", "10", "--chunk-runs", "50", "--metrics", METRICS]
     for g in grid:
         args += ["--grid", g]
     for a in ic:
         args += ["--ic-grid", a]
+    assert n == 48
     p = _start(args)
     held = _signal_after(p, out, 2, signal.SIGKILL)  # machine lost
     p.communicate(timeout=30)
@@ -140,4 +142,4 @@ def test_kill_9_then_ctrl_c_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     so, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     assert f"{n} chunks: {n - stored} computed, {stored} resumed from the store" in " ".join(so.split())
-    _same(out, _python_twin(tmp_path / "py", grid, ic, 10.0, 100))
+    _same(out, _python_twin(tmp_path / "py", grid, ic, 10.0, 50))
