@@ -309,3 +309,24 @@ def test_trajectories_on_request_equal_simulate(tmp_path):
     np.testing.assert_array_equal(ds.u.values[1, 1], tr.u[0])
     np.testing.assert_array_equal(ds.V.values[1, 1], tr.V[0])
     assert ds.attrs["trajectories"] is True
+
+
+def test_heatmap_and_basin_show_the_store_values(grid_store):
+    from lasalle.plots.sweep import Reduce, plot_basin, plot_heatmap
+
+    ds = xr.open_zarr(grid_store[0])
+    st = ds.settling_time.values  # (k1, Kp, q1, q2)
+    fig = plot_heatmap(ds, "peak_u", "k1", "Kp", reduce=Reduce.MAX)
+    shown = np.asarray(fig.axes[0].collections[0].get_array()).reshape(2, 3)  # rows Kp, columns k1
+    np.testing.assert_array_equal(shown, ds.peak_u.values.max(axis=(2, 3)).T)
+    assert fig.axes[0].get_yscale() == "log" and fig.axes[0].get_xscale() == "linear"
+    fig = plot_basin(ds, "q1", "q2", at={"k1": 3.0, "Kp": 2.0})
+    mesh = fig.axes[0].collections[0].get_array()
+    want = st[2, 0].T  # k1 = 3 is index 2, Kp = 2 index 0; rows q2, columns q1
+    settled = np.isfinite(want) & (ds.status.values[2, 0].T == 0)
+    np.testing.assert_array_equal(np.ma.getmaskarray(mesh).reshape(want.shape), ~settled)
+    np.testing.assert_array_equal(np.ma.getdata(mesh).reshape(want.shape)[settled], want[settled])
+    with pytest.raises(ParameterError, match="certificate|no variable 'certificate'"):
+        plot_heatmap(ds, "certificate", "k1", "Kp")
+    with pytest.raises(ParameterError, match="settling_time has no axis 'dq1'; its axes are k1, Kp, q1, q2"):
+        plot_heatmap(ds, "settling_time", "k1", "dq1")
