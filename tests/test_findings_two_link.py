@@ -20,6 +20,7 @@ from scipy.signal import cont2discrete
 
 import lasalle as L
 from lasalle.report import findings_two_link as F
+from lasalle.report import loop as R
 from lasalle.report._finding import FindingResult
 
 M1, M2, LL, G0, KP = 2.5, 1.5, 0.4, 9.81, 10.0
@@ -161,7 +162,7 @@ def test_digital_loop_matches_scipy_zoh():
 # --- the report's loop ----------------------------------------------------------------------
 def test_report_loop_matches_an_independent_loop():
     dt, T = 0.064, 6.0
-    tr = F.report_loop(L.TwoLinkArm(), L.PassivityArm(k1=2.0), [[1.0, 2.0, 0.0, 0.0]], T, dt, n_positions=2)
+    tr = R.report_loop(L.TwoLinkArm(), L.PassivityArm(k1=2.0), [[1.0, 2.0, 0.0, 0.0]], T, dt, n_positions=2)
     us, x_end = my_report_loop(2.0, dt, T)
     np.testing.assert_allclose(tr.u[0, :-1], us, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(tr.x[0, -1], x_end, rtol=1e-9, atol=1e-9)
@@ -175,7 +176,7 @@ def test_report_loop_on_the_rigid_body_advances_rho_with_the_new_rate():
     plant, ctrl = L.RigidBody(), L.PassivityAttitude()
     x = np.array([-0.02, 0.0, 0.045, 0.004, -0.007, 0.017])
     dt, n = 0.064, 50
-    tr = F.report_loop(plant, ctrl, [x], n * dt, dt, n_positions=3)
+    tr = R.report_loop(plant, ctrl, [x], n * dt, dt, n_positions=3)
     for _ in range(n):
         rho, w = x[:3], x[3:]
         u = np.asarray(ctrl.u(plant, x))
@@ -290,6 +291,6 @@ def test_settings_are_plain_and_checked():
     with pytest.raises(L.ParameterError, match="settings must be a findings_two_link.Settings"):
         F.compute(settings={"t_final": 1.0})  # type: ignore[arg-type]
     with pytest.raises(L.errors.ShapeError, match=r"x0 must have shape \(B, 4\)"):
-        F.report_loop(L.TwoLinkArm(), L.PassivityArm(), [1.0, 2.0, 0.0, 0.0], 1.0, 0.1, n_positions=2)
+        R.report_loop(L.TwoLinkArm(), L.PassivityArm(), [1.0, 2.0, 0.0, 0.0], 1.0, 0.1, n_positions=2)
     with pytest.raises(L.ParameterError, match="dt must be <= t_final"):
-        F.report_loop(L.TwoLinkArm(), L.PassivityArm(), [[1.0, 2.0, 0.0, 0.0]], 1.0, 2.0, n_positions=2)
+        R.report_loop(L.TwoLinkArm(), L.PassivityArm(), [[1.0, 2.0, 0.0, 0.0]], 1.0, 2.0, n_positions=2)

@@ -6,7 +6,7 @@ controller, initial states), the signals it plots, and the report's own words ab
 
 * ``report`` - the report's equations under the report's own loop, ``dq_next = dq + ddq dt``
   then ``q_next = q + dq_next dt`` (semi-implicit Euler: the positions advance with the new
-  rates, :func:`~lasalle.report.findings_two_link.report_loop`), at the step inferred from the
+  rates, :func:`~lasalle.report.loop.report_loop`), at the step inferred from the
   report's statements (``two_link.report_euler_dt`` of the findings);
 * ``accurate`` - the same equations under adaptive Dopri5 at a tight tolerance;
 * ``correct`` - only where the mathematics disagrees with the report's equations (the
@@ -38,7 +38,7 @@ from ..kinematics import MRP
 from ..plants import RigidBody, ScalarArm, TwoLinkArm
 from ..sim import Dopri5, Status, Trajectory, simulate
 from . import cases as C
-from .findings_two_link import report_loop
+from .loop import report_loop
 
 _STYLES = ("-", "--", ":", "-.")
 

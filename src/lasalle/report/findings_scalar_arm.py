@@ -39,7 +39,8 @@ from ..sim import Dopri5, Euler, Trajectory, simulate
 from . import cases as C
 from ._finding import Claim, Evidence, FindingResult, Progress, no_progress
 from .findings_two_link import Settings as TwoLinkSettings
-from .findings_two_link import infer_report_dt, report_loop
+from .findings_two_link import infer_report_dt
+from .loop import report_loop
 
 SECTION = "scalar_arm"
 
