@@ -1,4 +1,5 @@
-"""``lasalle.sweep`` on a real Dask cluster: a scheduler and two workers on 127.0.0.1.
+"""``lasalle.sweep`` on a real Dask cluster: a scheduler and two workers on 127.0.0.1, and on a
+``LocalDaskCluster`` (with the certificates computed on its worker).
 
 The cluster is started as separate ``dask scheduler`` / ``dask worker`` processes on free
 ports (found by binding a socket to port 0).  One worker is killed with SIGKILL (no nanny, so
@@ -22,14 +23,13 @@ import sys
 import time
 from pathlib import Path
 
+import distributed
 import numpy as np
 import pytest
 import xarray as xr
 
 import lasalle as L
 from lasalle.sweep import Axis, DaskCluster, ICGrid, sweep
-
-distributed = pytest.importorskip("distributed")
 
 ARM, CTRL = L.TwoLinkArm(), L.PassivityArm()
 GRID = [Axis.linear("k1", 0.5, 3.0, 3), Axis.log("Kp", 2.0, 50.0, 3)]
@@ -111,3 +111,22 @@ def test_dask_sweep_survives_a_killed_worker_and_equals_in_process(cluster, tmp_
     assert got.attrs["complete"] is True and got.attrs["identity"] == ref.attrs["identity"]
     for name in [*METRICS, "status"]:
         np.testing.assert_array_equal(got[name].values, ref[name].values, err_msg=name)
+
+
+def test_local_cluster_with_certificates_equals_in_process(tmp_path):
+    from lasalle.sweep import ICPoints, LocalDaskCluster
+    from lasalle.sweep.metrics import VERDICT_CODES
+    from lasalle.verify import verify
+
+    args = (L.RigidBody(), L.PassivityAttitude(), [Axis("k2", [1.0, 12.0])],
+            ICPoints([[0.1, -0.2, 0.05, 0.0, 0.0, 0.0], [0.0, 0.3, 0.0, 0.01, 0.0, 0.0]]),
+            ["final_error", "peak_u", "certificate"])
+    kw = {"t_final": 3.0, "t_eval": np.linspace(0.0, 3.0, 61), "chunk_runs": 2}
+    sweep(*args, out=tmp_path / "local", **kw)
+    res = sweep(*args, out=tmp_path / "cluster", execution=LocalDaskCluster(1), **kw)
+    assert res.computed == 2
+    got, ref = xr.open_zarr(tmp_path / "cluster"), xr.open_zarr(tmp_path / "local")
+    for name in ("final_error", "peak_u", "status", "certificate"):
+        np.testing.assert_array_equal(got[name].values, ref[name].values, err_msg=name)
+    want = [VERDICT_CODES[verify(L.RigidBody(), L.PassivityAttitude(k2=k), region=None).verdict.value] for k in (1.0, 12.0)]
+    assert got.certificate.values.tolist() == want
