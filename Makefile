@@ -37,8 +37,14 @@ test: $(STAMP) | $(CHROMIUM)
 report: $(STAMP)
 	$(BIN)/python -m lasalle report --out report/
 
+# The sweep benchmark at the issue's sizes (100 000 runs; a 1 000 000-run memory sweep) takes
+# about 20 minutes on 2 cores; e.g. `make bench BENCH_SWEEP_ARGS="--runs 20000 --rounds 4
+# --memory-runs 100000"` for a quick look.
+BENCH_SWEEP_ARGS ?=
+
 bench: $(BENCH_STAMP)
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/sweep.py $(BENCH_SWEEP_ARGS)
 
 clean:
 	rm -rf report/ .pytest_cache/

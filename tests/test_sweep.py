@@ -330,3 +330,11 @@ def test_heatmap_and_basin_show_the_store_values(grid_store):
         plot_heatmap(ds, "certificate", "k1", "Kp")
     with pytest.raises(ParameterError, match="settling_time has no axis 'dq1'; its axes are k1, Kp, q1, q2"):
         plot_heatmap(ds, "settling_time", "k1", "dq1")
+
+
+def test_lasalle_sweep_is_the_sweep_function():
+    # the spelling: lasalle.sweep(plant, controller, grid, initial_conditions, metrics, ...)
+    import lasalle as L
+    from lasalle.sweep import core
+
+    assert L.sweep is core.sweep and callable(L.sweep)

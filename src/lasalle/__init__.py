@@ -33,3 +33,7 @@ from .verify import Certificate as Certificate
 from .verify import verify as verify
 
 __version__ = "0.1.0"
+
+# ``lasalle.sweep(...)`` is the function (as the sweep issue spells it); its classes live in the
+# package of the same name: ``from lasalle.sweep import Axis, ICGrid``.
+from .sweep import sweep as sweep  # noqa: E402  (after __version__, which it reads)
