@@ -135,3 +135,18 @@ def test_open_loop_runs_plot_with_energy_axis(plant, x0):
     fig = plot_trajectory(tr)
     assert _labels(fig)[-1] == "energy V [J]"
     assert "ZeroInput" in fig.get_suptitle() and "ZeroInput" in fig.get_supxlabel()
+
+
+def test_per_run_set_points_are_all_drawn():
+    # a gain sweep's trajectory: each run carries its own controller (and set point)
+    ctrls = [L.PassivityArm(q_ref=(0.4, 0.0)), L.PassivityArm(q_ref=(-0.2, 0.3))]
+    tr = L.simulate(L.TwoLinkArm(), ctrls, [[1.0, 2.0, 0.0, 0.0]] * 2, 0.5, solver=L.RK4(dt=0.01))
+    fig = plot_trajectory(tr)
+    ax_q = fig.axes[0]
+    # axhline draws a Line2D whose x data are the axes fraction [0, 1]
+    refs = sorted({float(ln.get_ydata()[0]) for ln in ax_q.lines if list(ln.get_xdata()) == [0, 1]})
+    assert refs == pytest.approx([-0.2, 0.0, 0.3, 0.4])
+    ax_u = fig.axes[2]
+    g = [L.TwoLinkArm().gravity(np.array(c.q_ref)) for c in ctrls]
+    torque_refs = sorted({float(ln.get_ydata()[0]) for ln in ax_u.lines if list(ln.get_xdata()) == [0, 1]})
+    assert torque_refs == pytest.approx(sorted({float(v) for gi in g for v in gi}))

@@ -53,15 +53,30 @@ def _V(tr: Trajectory) -> NDArray[np.float64]:
     return tr.V[..., None]
 
 
+def _runs_controllers(tr: Trajectory) -> tuple[object, ...]:
+    """Every run's controller (one shared object, or each run's own in a gain sweep)."""
+    return (tr.controller,) if tr.controllers is None else tr.controllers
+
+
+def _arm_refs(t: Trajectory) -> tuple[float, ...]:
+    return tuple(float(v) for c in _runs_controllers(t) if isinstance(c, PassivityArm) for v in c.q_ref)
+
+
+def _arm_torque_refs(t: Trajectory) -> tuple[float, ...]:
+    return tuple(float(v) for b, c in enumerate(_runs_controllers(t)) if isinstance(c, PassivityArm)
+                 for v in t.plant_of(b).gravity(c.q_ref))
+
+
+def _scalar_refs(t: Trajectory) -> tuple[float, ...]:
+    return tuple(float(c.q_ref) for c in _runs_controllers(t) if isinstance(c, BacksteppingScalarArm))
+
+
 def _two_link_panels(tr: Trajectory) -> tuple[Panel, ...]:
     return (
-        Panel(ylabel="joint angle q [rad]", names=("$q_1$", "$q_2$"), values=_x(0, 2),
-              reference=lambda t: tuple(t.controller.q_ref) if isinstance(t.controller, PassivityArm) else ()),
+        Panel(ylabel="joint angle q [rad]", names=("$q_1$", "$q_2$"), values=_x(0, 2), reference=_arm_refs),
         Panel(ylabel="joint rate $\\dot q$ [rad/s]", names=("$\\dot q_1$", "$\\dot q_2$"), values=_x(2, 4),
               reference=lambda t: (0.0, 0.0)),
-        Panel(ylabel="torque u [N m]", names=("$u_1$", "$u_2$"), values=_u(0, 2),
-              reference=lambda t: tuple(t.plant.gravity(t.controller.q_ref))
-              if isinstance(t.controller, PassivityArm) else ()),
+        Panel(ylabel="torque u [N m]", names=("$u_1$", "$u_2$"), values=_u(0, 2), reference=_arm_torque_refs),
         Panel(ylabel="storage V [J]" if isinstance(tr.controller, PassivityArm) else "energy V [J]",
               names=("V",), values=_V, log=True),
     )
@@ -69,8 +84,7 @@ def _two_link_panels(tr: Trajectory) -> tuple[Panel, ...]:
 
 def _scalar_arm_panels(tr: Trajectory) -> tuple[Panel, ...]:
     return (
-        Panel(ylabel="angle q [rad]", names=("q",), values=_x(0, 1),
-              reference=lambda t: (t.controller.q_ref,) if isinstance(t.controller, BacksteppingScalarArm) else ()),
+        Panel(ylabel="angle q [rad]", names=("q",), values=_x(0, 1), reference=_scalar_refs),
         Panel(ylabel="rate $\\dot q$ [rad/s]", names=("$\\dot q$",), values=_x(1, 2)),
         Panel(ylabel="actuator torque $\\xi$ [N m]", names=("$\\xi$",), values=_x(2, 3)),
         Panel(ylabel="torque rate $\\tau = \\dot\\xi$ [N m/s]", names=("$\\tau$",), values=_u(0, 1)),
