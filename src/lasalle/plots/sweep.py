@@ -7,6 +7,7 @@ Both take the :class:`xarray.Dataset` of ``xarray.open_zarr(DIR)`` and return a 
 from __future__ import annotations
 
 import enum
+import re
 from collections.abc import Mapping
 from typing import Any
 
@@ -102,13 +103,15 @@ def plot_heatmap(ds: Any, metric: str, x: str, y: str, *, reduce: Reduce = Reduc
         use_log = bool(pos.any()) and vals[finite].min() > 0 and vals[pos].max() / vals[pos].min() > 100
         norm = LogNorm(vals[pos].min(), vals[pos].max()) if use_log else None
         mesh = ax.pcolormesh(_edges(xv, xl), _edges(yv, yl), np.ma.masked_where(~finite, vals), cmap=cmap, norm=norm)
-        label = f"{reduce.value} {metric}" if other else metric
+        label = (f"{reduce.value} {metric}" if other else metric) + _metric_unit(da)
         cb = fig.colorbar(mesh, ax=ax)
         cb.set_label(label + ("  (grey: inf, not settled)" if (~finite).any() else ""))
     if xl:
         ax.set_xscale("log")
     if yl:
         ax.set_yscale("log")
+    _value_ticks(ax, "x", xv)
+    _value_ticks(ax, "y", yv)
     ax.set_xlabel(_label(ds, x))
     ax.set_ylabel(_label(ds, y))
     over = f", {reduce.value} over {', '.join(other)}" if other else ""
@@ -116,9 +119,43 @@ def plot_heatmap(ds: Any, metric: str, x: str, y: str, *, reduce: Reduce = Reduc
     return fig
 
 
+#: Units of the axes a sweep can have, by field or state name without its component index
+#: (the plants' and controllers' docs give the same).
+AXIS_UNITS = {
+    "k1": "N m", "k2": "N m", "Kp": "N m/rad", "D": "N m s/rad", "k": "1/s", "q_ref": "rad",
+    "m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "g": "m/s^2", "p1": "kg m^2", "p3": "kg m^2", "J": "kg m^2",
+    "q": "rad", "dq": "rad/s", "xi": "N m", "rho": "-", "omega": "rad/s",
+}
+
+
+def _unit(dim: str) -> str:
+    base = dim.rstrip("0123456789")
+    return AXIS_UNITS.get(dim, AXIS_UNITS.get(base, ""))
+
+
 def _label(ds: Any, dim: str) -> str:
     long = ds[dim].attrs.get("long_name", "") if dim in ds.coords else ""
-    return f"{dim}  ({long})" if long and long != dim else dim
+    unit = _unit(dim)
+    name = f"{dim} [{unit}]" if unit else dim
+    return f"{name}  ({long})" if long and long != dim else name
+
+
+def _metric_unit(da: Any) -> str:
+    """The ``[unit]`` of a metric, from its description attribute ('' when it has none)."""
+    m = re.search(r"\[([^\]]+)\]", str(da.attrs.get("description", "")))
+    return f" [{m.group(1)}]" if m else ""
+
+
+def _value_ticks(ax: Any, axis: str, values: np.ndarray) -> None:
+    """Ticks at the cell centres, plain numbers (log axes otherwise label minor ticks 2x10^-1 ...)."""
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    step = max(1, int(np.ceil(values.size / 8)))
+    shown = values[::step]
+    a = ax.xaxis if axis == "x" else ax.yaxis
+    a.set_major_locator(FixedLocator(shown))
+    a.set_minor_locator(NullLocator())
+    a.set_ticklabels([f"{v:.3g}" for v in shown])
 
 
 def _viridis() -> Any:
