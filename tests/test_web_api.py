@@ -440,6 +440,11 @@ def test_systems_lists_defaults_and_columns(client):
     kp = next(p for p in by["two-link"]["params"] if p["name"] == "kp")
     assert kp["default"] == np.diag(L.PassivityArm().Kp).tolist()
     assert by["rigid-body"]["t_final"] == 40.0 and info["limits"]["max_runs"] == Limits().max_runs
+    # every plotted series and every dimensional metric has its unit (the plants' docs)
+    for s in info["systems"]:
+        assert set(s["columns"]) | {"peak_input", "input_energy", "final_error"} == set(s["units"]), s["name"]
+    assert by["scalar-arm"]["units"]["tau"] == "N m/s"  # tau = d(xi)/dt, a torque rate
+    assert by["two-link"]["units"]["u1"] == "N m" and by["rigid-body"]["units"]["rho1"] == "-"
 
 
 # ---------------------------------------------------------------------------------------------

@@ -292,6 +292,10 @@ class SystemInfo(BaseModel):
     inputs: list[str]
     t_final: float = Field(description="default end time [s]")
     params: list[ParamSpec]
+    units: dict[str, str] = Field(
+        default_factory=dict,
+        description="unit of every CSV column and of the metrics peak_input, input_energy, final_error",
+    )
 
 
 class LimitsOut(BaseModel):

@@ -247,6 +247,26 @@ SYSTEMS: Mapping[str, SystemDef] = MappingProxyType({
 })
 
 
+#: Units of each system's series and of the metrics that carry one (docs/metrics.md): the
+#: states and inputs as in the plants' docs; V is an energy except the backstepping V1,
+#: which adds rad^2, (rad/s)^2 and (N m)^2 halves.
+UNITS: Mapping[str, Mapping[str, str]] = MappingProxyType({
+    "two-link": MappingProxyType({
+        "q1": "rad", "q2": "rad", "dq1": "rad/s", "dq2": "rad/s", "u1": "N m", "u2": "N m", "V": "J",
+        "peak_input": "N m", "input_energy": "N^2 m^2 s", "final_error": "rad",
+    }),
+    "scalar-arm": MappingProxyType({
+        "q": "rad", "dq": "rad/s", "xi": "N m", "tau": "N m/s", "V": "mixed",
+        "peak_input": "N m/s", "input_energy": "N^2 m^2/s", "final_error": "rad",
+    }),
+    "rigid-body": MappingProxyType({
+        **{f"rho{i}": "-" for i in (1, 2, 3)}, **{f"omega{i}": "rad/s" for i in (1, 2, 3)},
+        **{f"u{i}": "N m" for i in (1, 2, 3)}, "V": "J",
+        "peak_input": "N m", "input_energy": "N^2 m^2 s", "final_error": "-",
+    }),
+})
+
+
 def system_info() -> list[M.SystemInfo]:
     """The systems, their CSV columns, default horizon and controls."""
     out = []
@@ -255,7 +275,7 @@ def system_info() -> list[M.SystemInfo]:
         columns = [*plant.state_names, *plant.input_names, "V"]
         out.append(M.SystemInfo(name=name, title=d.title, columns=columns, states=list(plant.state_names),
                                 inputs=list(plant.input_names), t_final=C.T_FINAL[name],
-                                params=list(d.specs)))
+                                params=list(d.specs), units=dict(UNITS[name])))
     return out
 
 

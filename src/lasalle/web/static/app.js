@@ -347,7 +347,7 @@ async function runVerify() {
 // ------------------------------------------------------------------------------------------
 // Plots, metrics, animation
 // ------------------------------------------------------------------------------------------
-const LAYOUT = { margin: { l: 50, r: 10, t: 28, b: 36 }, legend: { orientation: "h" }, uirevision: "keep" };
+const LAYOUT = { margin: { l: 62, r: 10, t: 28, b: 36 }, legend: { orientation: "h" }, uirevision: "keep" };
 
 function traces(res, names, pinned) {
   const out = [];
@@ -362,17 +362,30 @@ function traces(res, names, pinned) {
   return out;
 }
 
+// y-axis title from the units of the plotted series: "q [rad], dq [rad/s]"
+function axisTitle(names) {
+  const seen = new Map();
+  for (const n of names) {
+    const base = n.replace(/[0-9]+$/, "");
+    if (!seen.has(base)) seen.set(base, app.system.units[n] || "");
+  }
+  return [...seen].map(([b, u]) => (u ? `${b} [${u}]` : b)).join(", ");
+}
+
 function render() {
   const res = app.result;
   const states = stateNames();
   const inputs = app.system.inputs;
   const cfg = { responsive: true, displaylogo: false };
   Plotly.react("plot-states", [...traces(res, states, false), ...traces(pinnedFor(), states, true)],
-               { ...LAYOUT, title: { text: "states", font: { size: 13 } }, xaxis: { title: { text: "t [s]" } } }, cfg);
+               { ...LAYOUT, title: { text: "states", font: { size: 13 } }, xaxis: { title: { text: "t [s]" } },
+                 yaxis: { title: { text: axisTitle(states) } } }, cfg);
   Plotly.react("plot-inputs", [...traces(res, inputs, false), ...traces(pinnedFor(), inputs, true)],
-               { ...LAYOUT, title: { text: "inputs", font: { size: 13 } }, xaxis: { title: { text: "t [s]" } } }, cfg);
+               { ...LAYOUT, title: { text: "inputs", font: { size: 13 } }, xaxis: { title: { text: "t [s]" } },
+                 yaxis: { title: { text: axisTitle(inputs) } } }, cfg);
   Plotly.react("plot-V", [...traces(res, ["V"], false), ...traces(pinnedFor(), ["V"], true)],
-               { ...LAYOUT, title: { text: "V(t)", font: { size: 13 } }, xaxis: { title: { text: "t [s]" } } }, cfg);
+               { ...LAYOUT, title: { text: "V(t)", font: { size: 13 } }, xaxis: { title: { text: "t [s]" } },
+                 yaxis: { title: { text: axisTitle(["V"]) } } }, cfg);
   renderMetrics();
   setupAnimation();
 }
@@ -389,7 +402,9 @@ function renderMetrics() {
   const body = $("metrics").querySelector("tbody");
   body.innerHTML = "";
   const pin = pinnedFor();
-  for (const [key, label] of METRICS) {
+  for (const [key, name] of METRICS) {
+    const unit = app.system.units[key];
+    const label = unit ? `${name} [${unit}]` : name;
     const tr = document.createElement("tr");
     const cur = app.result.metrics[key];
     const p = pin ? pin.metrics[key] : null;
