@@ -7,8 +7,11 @@ import enum
 import hashlib
 import json
 import math
+import signal
+import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -68,6 +71,39 @@ class SweepInterrupted(KeyboardInterrupt):
             f"sweep interrupted with {done} of {total} chunks stored in {str(path)!r}; "
             "run the same sweep again to resume from them"
         )
+
+
+@contextmanager
+def _deferred_interrupt() -> Iterator[Callable[[], bool]]:
+    """Turn a first Ctrl-C into a request: the running chunk is finished and stored, then the
+    sweep stops; a second Ctrl-C raises at once.
+
+    A KeyboardInterrupt raised asynchronously could land inside a store write (Zarr's I/O
+    thread), a thread pool's wait or a compile, and leave the process hanging at exit; the
+    flag is checked between chunks instead.  Only in the main thread (where Python delivers
+    signals); the previous handler is restored on exit.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    hits: list[int] = []
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum: int, frame: Any) -> None:
+        hits.append(signum)
+        if len(hits) > 1:
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: bool(hits)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _stop_if(requested: Callable[[], bool]) -> None:
+    if requested():
+        raise KeyboardInterrupt
 
 
 @dataclass(frozen=True)
@@ -479,7 +515,8 @@ def sweep(
     blocks = plan.blocks
     computed = runs_computed = 0
     try:
-        with open_executor(execution) as ex:
+        with _deferred_interrupt() as stop_requested, open_executor(execution) as ex:
+            _stop_if(stop_requested)
             for chunk, values in ex.run_chunks((sw.task(c) for c in todo), sw.settings, sw.metrics,
                                                key=identity["digest"]):
                 store.write_chunk(chunk, np.unravel_index(chunk, blocks), plan.region(chunk), values)
@@ -489,9 +526,15 @@ def sweep(
                 runs_computed += runs
                 if progress is not None:
                     progress(runs_done, plan.n_runs, "runs")
+                _stop_if(stop_requested)
             if Metric.CERTIFICATE in sw.metrics and not store.whole_done("certificate"):
                 n = math.prod(sw.gain_shape)
-                report = None if progress is None else (lambda k: progress(k, n, "gain points"))
+
+                def report(k: int) -> None:
+                    if progress is not None:
+                        progress(k, n, "gain points")
+                    _stop_if(stop_requested)
+
                 codes = ex.map(certificate_code, [sw.gain_objects(i) for i in range(n)], report)
                 store.write_whole("certificate", np.array(codes, dtype=np.int8).reshape(sw.gain_shape))
     except KeyboardInterrupt:
