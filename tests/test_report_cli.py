@@ -82,3 +82,15 @@ def test_report_out_must_be_a_folder(tmp_path):
     res = run("report", "--out", f)
     assert res.exit_code == 2
     assert "--out takes a folder" in res.stderr
+
+
+def test_every_findings_key_is_documented(quick_report):
+    # docs/findings.md is the contract of findings.json: each key of each section is named there
+    from pathlib import Path
+
+    out, _ = quick_report
+    f = json.loads((out / "findings.json").read_text())
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "findings.md").read_text()
+    for section in ("two_link", "scalar_arm", "rigid_body"):
+        missing = [k for k in f[section] if f"`{k}`" not in doc]
+        assert not missing, (section, missing)
