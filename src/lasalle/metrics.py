@@ -27,6 +27,7 @@ import numbers
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude, ZeroInput
@@ -43,6 +44,168 @@ OVERSHOOT_SKIP = 1e-12
 #: Increments of an input at most this times its range (max - min over the run) count as no
 #: change in :func:`chattering_index`.
 CHATTER_FLOOR = 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# Compiled single passes over each run (the one implementation; NumPy arrays in and out)
+# ---------------------------------------------------------------------------------------------
+# A sweep computes several metrics of every run; as NumPy expressions each one made a handful
+# of full passes over (B, T, n) temporaries, which cost as much as the integration itself.
+# Each kernel below walks a run once, in order, over its valid prefix only.
+_kernel = njit(cache=True, nogil=True)
+
+
+@_kernel
+def _prefix_lengths(x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.int64]:  # pragma: no cover
+    B, T, n = x.shape
+    m = u.shape[2]
+    out = np.zeros(B, dtype=np.int64)
+    for b in range(B):
+        k = 0
+        while k < T:
+            ok = True
+            for i in range(n):
+                if not np.isfinite(x[b, k, i]):
+                    ok = False
+                    break
+            if ok:
+                for i in range(m):
+                    if not np.isfinite(u[b, k, i]):
+                        ok = False
+                        break
+            if not ok:
+                break
+            k += 1
+        out[b] = k
+    return out
+
+
+@_kernel
+def _settle(t, e, n, fraction, failed):  # pragma: no cover
+    B = e.shape[0]
+    out = np.zeros(B)
+    for b in range(B):
+        nb = n[b]
+        ref = e[b, 0]
+        if not ref > 0.0:
+            ref = 0.0
+            for k in range(nb):
+                if e[b, k] > ref:
+                    ref = e[b, k]
+        level = fraction * ref
+        last = -1
+        for k in range(nb - 1, -1, -1):
+            if e[b, k] > level:
+                last = k
+                break
+        if failed[b] or (last >= 0 and last == nb - 1):
+            out[b] = np.inf
+        elif last >= 0:
+            ek, ek1 = e[b, last], e[b, last + 1]
+            s = (ek - level) / (ek - ek1)
+            out[b] = t[last] + s * (t[last + 1] - t[last]) - t[0]
+    return out
+
+
+@_kernel
+def _error_norm(x, r):  # pragma: no cover
+    B, T, _ = x.shape
+    K = r.shape[1]
+    out = np.empty((B, T))
+    for b in range(B):
+        for k in range(T):
+            s = 0.0
+            for j in range(K):
+                dj = x[b, k, j] - r[b, j]
+                s += dj * dj
+            out[b, k] = np.sqrt(s)
+    return out
+
+
+@_kernel
+def _overshoot(x, r, n, skip):  # pragma: no cover
+    B = x.shape[0]
+    K = r.shape[1]
+    out = np.zeros((B, K))
+    for b in range(B):
+        scale = 0.0
+        for j in range(K):
+            scale = max(scale, abs(x[b, 0, j] - r[b, j]))
+        for j in range(K):
+            d0 = x[b, 0, j] - r[b, j]
+            if not abs(d0) > skip * scale:
+                continue
+            sgn = 1.0 if d0 > 0 else -1.0
+            worst = -np.inf
+            for k in range(n[b]):
+                v = -sgn * (x[b, k, j] - r[b, j])
+                if v > worst:
+                    worst = v
+            out[b, j] = max(worst, 0.0) / abs(d0)
+    return out
+
+
+@_kernel
+def _peak(u, n):  # pragma: no cover
+    B, T, m = u.shape
+    out = np.zeros(B)
+    for b in range(B):
+        best = 0.0
+        for k in range(n[b]):
+            s = 0.0
+            for i in range(m):
+                s += u[b, k, i] * u[b, k, i]
+            if s > best:
+                best = s
+        out[b] = np.sqrt(best)
+    return out
+
+
+@_kernel
+def _energy(t, u, n):  # pragma: no cover
+    B, T, m = u.shape
+    out = np.zeros(B)
+    for b in range(B):
+        acc = 0.0
+        prev = 0.0
+        for k in range(n[b]):
+            s = 0.0
+            for i in range(m):
+                s += u[b, k, i] * u[b, k, i]
+            if k > 0:
+                acc += 0.5 * (s + prev) * (t[k] - t[k - 1])
+            prev = s
+        out[b] = acc
+    return out
+
+
+@_kernel
+def _chatter(u, n, floor):  # pragma: no cover
+    B, N, m = u.shape
+    out = np.zeros(B)
+    for b in range(B):
+        nb = n[b]
+        if nb - 2 <= 0:
+            continue
+        best = 0.0
+        for i in range(m):
+            lo, hi = np.inf, -np.inf
+            for k in range(nb):
+                lo = min(lo, u[b, k, i])
+                hi = max(hi, u[b, k, i])
+            tol = floor * (hi - lo)
+            last = 0.0
+            count = 0
+            for k in range(nb - 1):
+                dk = u[b, k + 1, i] - u[b, k, i]
+                if abs(dk) > tol:
+                    sk = 1.0 if dk > 0 else -1.0
+                    if sk * last < 0.0:
+                        count += 1
+                    last = sk
+            best = max(best, count / (nb - 2))
+        out[b] = best
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -65,19 +228,20 @@ def _references(traj: Trajectory, k: int) -> NDArray[np.float64]:
     return np.stack(rows)[:, None, :]
 
 
-def _offsets(traj: Trajectory) -> NDArray[np.float64]:
-    """Signed offsets ``y_i(t) - r_i`` of the coordinates that have a reference, ``(B, T, k)``.
+def _setpoints(traj: Trajectory) -> NDArray[np.float64]:
+    """Each run's reference of the coordinates that have one, ``(B, k)``: the first ``k`` states.
 
-    The reference is each run's own controller's (``traj.controllers``) where the runs have
-    their own, else the shared controller's.
+    ``q_ref`` of each run's own controller (``traj.controllers``) where the runs have their
+    own, else the shared controller's; 0 for the attitude parameters.
     """
     c = traj.controller
+    B = traj.n_runs
     if isinstance(c, PassivityArm):
-        return traj.x[..., :2] - _references(traj, 2)
+        return np.ascontiguousarray(np.broadcast_to(_references(traj, 2), (B, 1, 2))[:, 0, :])
     if isinstance(c, BacksteppingScalarArm):
-        return traj.x[..., :1] - _references(traj, 1)
+        return np.ascontiguousarray(np.broadcast_to(_references(traj, 1), (B, 1, 1))[:, 0, :])
     if isinstance(c, PassivityAttitude):
-        return traj.x[..., :3].copy()
+        return np.zeros((B, 3))
     if isinstance(c, ZeroInput):
         raise IncompatibleSystemError(
             "the ZeroInput controller has no set point, so there is no error to measure; "
@@ -103,9 +267,8 @@ def _valid_prefix(traj: Trajectory) -> tuple[NDArray[np.bool_], NDArray[np.int64
     ParameterError
         If a run has no valid sample at all.
     """
-    ok = np.all(np.isfinite(traj.x), axis=-1) & np.all(np.isfinite(traj.u), axis=-1)
-    mask = _prefix(ok)
-    n = mask.sum(axis=1)
+    n = _prefix_lengths(np.ascontiguousarray(traj.x, dtype=np.float64), np.ascontiguousarray(traj.u, dtype=np.float64))
+    mask = np.arange(traj.t.shape[0])[None, :] < n[:, None]
     empty = np.flatnonzero(n == 0)
     if empty.size:
         raise ParameterError(
@@ -139,7 +302,8 @@ def error_signal(traj: Trajectory) -> NDArray[np.float64]:
     IncompatibleSystemError
         For :class:`~lasalle.ZeroInput` (no set point) or a controller lasalle does not know.
     """
-    return np.linalg.norm(_offsets(traj), axis=-1)
+    r = _setpoints(traj)
+    return _error_norm(np.ascontiguousarray(traj.x, dtype=np.float64), r)
 
 
 def _last_above(e: NDArray[np.float64], mask: NDArray[np.bool_], level: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -188,23 +352,9 @@ def settling_time(traj: Trajectory, *, fraction: float = SETTLING_FRACTION) -> N
     if not (isinstance(fraction, numbers.Real) and 0.0 < fraction < 1.0):
         raise ParameterError(f"fraction must lie in (0, 1), e.g. 0.02 for the 2 % settling time; got {fraction!r}")
     e = error_signal(traj)
-    mask, n = _valid_prefix(traj)
-    e0 = e[:, 0]
-    ref = np.where(e0 > 0.0, e0, np.max(np.where(mask, e, 0.0), axis=1))
-    level = fraction * ref
-    k = _last_above(e, mask, level)
-    t = traj.t
-    out = np.zeros(traj.n_runs)
-    inside = (k >= 0) & (k < n - 1)  # crosses down between samples k and k + 1
-    if inside.any():
-        b = np.flatnonzero(inside)
-        kb = k[b]
-        ek, ek1 = e[b, kb], e[b, kb + 1]
-        s = (ek - level[b]) / (ek - ek1)  # in (0, 1]: ek > L >= ek1
-        out[b] = t[kb] + s * (t[kb + 1] - t[kb]) - t[0]
-    out[(k >= 0) & (k == n - 1)] = np.inf
-    out[np.asarray(traj.status) != Status.OK] = np.inf
-    return out
+    _, n = _valid_prefix(traj)
+    failed = np.asarray(traj.status) != Status.OK
+    return _settle(np.asarray(traj.t, dtype=np.float64), np.ascontiguousarray(e), n, float(fraction), failed)
 
 
 def overshoot_components(traj: Trajectory) -> NDArray[np.float64]:
@@ -230,17 +380,9 @@ def overshoot_components(traj: Trajectory) -> NDArray[np.float64]:
     IncompatibleSystemError
         If the controller has no set point (see :func:`error_signal`).
     """
-    d = _offsets(traj)
-    mask, _ = _valid_prefix(traj)
-    d0 = d[:, 0, :]
-    scale = np.max(np.abs(d0), axis=1, keepdims=True)
-    used = np.abs(d0) > OVERSHOOT_SKIP * scale  # False everywhere when the run starts on r
-    past = -np.sign(d0)[:, None, :] * d  # > 0 on the far side of the reference
-    past = np.where(mask[..., None], past, -np.inf)
-    worst = np.max(past, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(used, np.maximum(worst, 0.0) / np.where(used, np.abs(d0), 1.0), 0.0)
-    return rel
+    r = _setpoints(traj)
+    _, n = _valid_prefix(traj)
+    return _overshoot(np.ascontiguousarray(traj.x, dtype=np.float64), r, n, OVERSHOOT_SKIP)
 
 
 def overshoot(traj: Trajectory) -> NDArray[np.float64]:
@@ -257,9 +399,8 @@ def peak_input(traj: Trajectory) -> NDArray[np.float64]:
         [N m] for the two-link arm and the rigid body, [N m/s] for the scalar arm (its input is
         the torque rate ``tau``).
     """
-    mask, _ = _valid_prefix(traj)
-    unorm = np.linalg.norm(np.where(mask[..., None], traj.u, 0.0), axis=-1)
-    return np.max(unorm, axis=1)
+    _, n = _valid_prefix(traj)
+    return _peak(np.ascontiguousarray(traj.u, dtype=np.float64), n)
 
 
 def input_energy(traj: Trajectory) -> NDArray[np.float64]:
@@ -274,11 +415,8 @@ def input_energy(traj: Trajectory) -> NDArray[np.float64]:
         [N^2 m^2 s] for the two-link arm and the rigid body, [N^2 m^2 / s] for the scalar arm;
         0 for a run with a single valid sample.
     """
-    mask, _ = _valid_prefix(traj)
-    u2 = np.sum(np.where(mask[..., None], traj.u, 0.0) ** 2, axis=-1)
-    pair = mask[:, 1:] & mask[:, :-1]
-    dt = np.diff(traj.t)
-    return np.sum(np.where(pair, 0.5 * (u2[:, 1:] + u2[:, :-1]) * dt, 0.0), axis=1)
+    _, n = _valid_prefix(traj)
+    return _energy(np.asarray(traj.t, dtype=np.float64), np.ascontiguousarray(traj.u, dtype=np.float64), n)
 
 
 def final_error(traj: Trajectory) -> NDArray[np.float64]:
@@ -350,23 +488,9 @@ def chattering_index(traj: Trajectory, *, grid: ArrayLike | None = None) -> NDAr
         If ``grid`` is not a 1-D increasing array of at least 3 times inside the output times.
     """
     if grid is None:
-        mask, _ = _valid_prefix(traj)
-        u = np.where(mask[..., None], traj.u, np.nan)
+        _, n = _valid_prefix(traj)
+        u = np.ascontiguousarray(traj.u, dtype=np.float64)
     else:
-        u = _resample(traj, grid)
-        mask = _prefix(np.all(np.isfinite(u), axis=-1))
-    d = np.diff(u, axis=1)  # (B, N-1, m)
-    m3 = mask[..., None]
-    span = np.max(np.where(m3, u, -np.inf), axis=1) - np.min(np.where(m3, u, np.inf), axis=1)  # (B, m)
-    with np.errstate(invalid="ignore"):
-        big = np.isfinite(d) & (np.abs(d) > CHATTER_FLOOR * span[:, None, :])
-    s = np.where(big, np.sign(d), 0.0)
-    # sign of the last significant increment before step k (0 where there is none yet)
-    k = np.arange(s.shape[1])[None, :, None]
-    last = np.maximum.accumulate(np.where(big, k, -1), axis=1)  # (B, N-1, m)
-    prev = np.take_along_axis(s, np.maximum(last[:, :-1, :], 0), axis=1) * (last[:, :-1, :] >= 0)
-    flips = (s[:, 1:, :] * prev) < 0.0  # (B, N-2, m): step k + 1 reverses the last direction
-    n = np.maximum(mask.sum(axis=1) - 2, 0)  # interior samples of the valid prefix
-    count = np.sum(flips, axis=1)  # (B, m)
-    frac = np.where(n[:, None] > 0, count / np.maximum(n, 1)[:, None], 0.0)
-    return np.max(frac, axis=1)
+        u = np.ascontiguousarray(_resample(traj, grid), dtype=np.float64)
+        n = np.sum(_prefix(np.all(np.isfinite(u), axis=-1)), axis=1).astype(np.int64)
+    return _chatter(u, n, CHATTER_FLOOR)
