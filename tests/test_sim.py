@@ -897,3 +897,17 @@ def test_batch_equals_runs_alone(plant, ctrl, solver):
         np.testing.assert_allclose(batch.x[i], alone.x[0], rtol=1e-14, atol=1e-14)
         np.testing.assert_allclose(batch.u[i], alone.u[0], rtol=1e-14, atol=1e-14)
         assert batch.n_steps[i] == alone.n_steps[0]
+
+
+def test_select_cuts_every_per_run_field():
+    from lasalle.errors import ShapeError
+
+    ctrls = [PassivityArm(k1=k) for k in (0.5, 1.0, 2.0)]
+    tr = simulate(TwoLinkArm(), ctrls, [[1.0, 2.0, 0.0, 0.0]] * 3, 1.0, solver=RK4(dt=0.01), monitor=True)
+    sub = tr.select([2, 0])
+    np.testing.assert_array_equal(sub.x, tr.x[[2, 0]])
+    assert sub.controllers == (ctrls[2], ctrls[0]) and sub.controller is ctrls[2]
+    np.testing.assert_array_equal(sub.monitor.V_rises, tr.monitor.V_rises[[2, 0]])
+    assert sub.select(slice(1, 2)).x.shape == (1, tr.t.size, 4)  # batch axis kept
+    with pytest.raises(ShapeError, match="at least one"):
+        tr.select([])

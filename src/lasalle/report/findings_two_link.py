@@ -127,7 +127,7 @@ def classify(traj: Trajectory, run: int, grid: NDArray[np.float64], *, tail_frac
                         ("persistence_threshold", persistence_threshold)):
         if not (isinstance(value, (int, float)) and 0.0 < value < 1.0):
             raise ParameterError(f"{name} must lie in (0, 1); got {value!r}")
-    one = _one_run(traj, run)
+    one = traj.select(slice(run, run + 1))
     if one.status[0] != Status.OK:
         return Classification(behaviour=Behaviour.DIVERGES, index=0.0, amplitude=math.inf, persistence=math.inf,
                        visible=True)
@@ -167,14 +167,6 @@ def _rows(traj: Trajectory, idx: NDArray[np.int64]) -> Trajectory:
         t=traj.t[idx], x=traj.x[:, idx], u=traj.u[:, idx], V=traj.V[:, idx], status=traj.status, t_end=traj.t_end,
         n_steps=traj.n_steps, n_rejected=traj.n_rejected, plant=traj.plant, controller=traj.controller,
         solver=traj.solver, sample_period=traj.sample_period,
-    )
-
-
-def _one_run(traj: Trajectory, b: int) -> Trajectory:
-    return Trajectory(
-        t=traj.t, x=traj.x[b:b + 1], u=traj.u[b:b + 1], V=traj.V[b:b + 1], status=traj.status[b:b + 1],
-        t_end=traj.t_end[b:b + 1], n_steps=traj.n_steps[b:b + 1], n_rejected=traj.n_rejected[b:b + 1],
-        plant=traj.plant, controller=traj.controller, solver=traj.solver, sample_period=traj.sample_period,
     )
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -113,6 +113,36 @@ class Trajectory:
     def controller_of(self, run: int) -> Any:
         """The controller of run ``run`` (the shared one unless the runs have their own)."""
         return self.controller if self.controllers is None else self.controllers[run]
+
+    def select(self, runs: slice | NDArray[np.int64] | list[int]) -> Trajectory:
+        """The runs ``runs`` of this trajectory, batch axis kept (views for a slice).
+
+        Per-run arrays, per-run plants and controllers and the monitor are cut alike;
+        ``plant`` / ``controller`` become the first selected run's.
+
+        Raises
+        ------
+        ShapeError
+            If the selection holds no run.
+        """
+        from ..errors import ShapeError
+
+        idx = runs if isinstance(runs, slice) else np.asarray(runs, dtype=np.int64)
+        first = np.arange(self.n_runs)[idx]
+        if first.size == 0:
+            raise ShapeError(f"runs must select at least one of the {self.n_runs} runs; got {runs!r}")
+        b0 = int(first[0])
+        pick = (lambda objs: None if objs is None else tuple(objs[i] for i in first))
+        monitor = self.monitor
+        if monitor is not None:
+            monitor = replace(monitor, **{f.name: getattr(monitor, f.name)[idx] for f in fields(monitor)
+                                          if getattr(monitor, f.name) is not None})
+        return replace(
+            self, x=self.x[idx], u=self.u[idx], V=self.V[idx], status=self.status[idx], t_end=self.t_end[idx],
+            n_steps=self.n_steps[idx], n_rejected=self.n_rejected[idx], plant=self.plant_of(b0),
+            controller=self.controller_of(b0), plants=pick(self.plants), controllers=pick(self.controllers),
+            monitor=monitor,
+        )
 
     @property
     def n_runs(self) -> int:

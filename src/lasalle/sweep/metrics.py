@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import os
 from collections.abc import Callable, Sequence
@@ -84,17 +83,6 @@ def parse_metrics(names: Sequence[Any]) -> tuple[Metric, ...]:
     return tuple(out)
 
 
-def _rows(traj: Trajectory, lo: int, hi: int) -> Trajectory:
-    """Runs ``lo:hi`` of ``traj`` (views, no copy)."""
-    cut = slice(lo, hi)
-    return dataclasses.replace(
-        traj, x=traj.x[cut], u=traj.u[cut], V=traj.V[cut], status=traj.status[cut], t_end=traj.t_end[cut],
-        n_steps=traj.n_steps[cut], n_rejected=traj.n_rejected[cut], monitor=None,
-        plants=None if traj.plants is None else traj.plants[cut],
-        controllers=None if traj.controllers is None else traj.controllers[cut],
-    )
-
-
 def run_metrics(traj: Trajectory, metrics: Sequence[Metric], threads: int | None = None) -> dict[str, NDArray[np.float64]]:
     """The per-run metrics of one chunk's trajectory, ``{name: (B,)}`` (never NaN).
 
@@ -109,7 +97,7 @@ def run_metrics(traj: Trajectory, metrics: Sequence[Metric], threads: int | None
     B = traj.n_runs
 
     def block(lo: int, hi: int) -> list[NDArray[np.float64]]:
-        sub = traj if (lo, hi) == (0, B) else _rows(traj, lo, hi)
+        sub = traj if (lo, hi) == (0, B) else traj.select(slice(lo, hi))
         return [np.asarray(RUN_METRICS[m](sub), dtype=np.float64) for m in wanted]
 
     if B <= METRIC_BLOCK_RUNS and (threads == 1 or B < 2 * threads):

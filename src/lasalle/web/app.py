@@ -30,7 +30,6 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -260,19 +259,10 @@ def _metrics_raw(traj: Any) -> dict[str, np.ndarray]:
     idx = np.flatnonzero(first)
     if idx.size == 0:
         return out
-    sub = traj if idx.size == traj.n_runs else _select_runs(traj, idx)
+    sub = traj if idx.size == traj.n_runs else traj.select(idx)
     for k, f in METRICS.items():
         out[k][idx] = f(sub)
     return out
-
-
-def _select_runs(traj: Any, idx: np.ndarray) -> Any:
-    """The trajectory of runs ``idx`` only."""
-    pick = (lambda objs: None if objs is None else tuple(objs[i] for i in idx))
-    return replace(traj, x=traj.x[idx], u=traj.u[idx], V=traj.V[idx], status=traj.status[idx],
-                   t_end=traj.t_end[idx], n_steps=traj.n_steps[idx], n_rejected=traj.n_rejected[idx],
-                   plant=traj.plant_of(int(idx[0])), controller=traj.controller_of(int(idx[0])), monitor=None,
-                   plants=pick(traj.plants), controllers=pick(traj.controllers))
 
 
 def _metrics(traj: Any) -> dict[str, Any]:
