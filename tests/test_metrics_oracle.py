@@ -123,3 +123,20 @@ def test_compiled_metrics_equal_their_numpy_definitions(case):
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
     if "diverging" in case:
         assert np.sum(tr.status == L.Status.DIVERGED) > 10  # the stopped-run paths are exercised
+
+
+@pytest.mark.parametrize("case", ["two-link euler, diverging", "two-link per-run set points", "rigid body"])
+def test_evaluate_equals_each_metric_function(case):
+    tr = RUNS[case]
+    grid = np.linspace(tr.t[0], tr.t[-1], 301)
+    got = M.evaluate(tr, M.NAMES, fraction=0.05, grid=grid)
+    want = {
+        "settling_time": M.settling_time(tr, fraction=0.05), "overshoot": M.overshoot(tr),
+        "peak_input": M.peak_input(tr), "input_energy": M.input_energy(tr), "final_error": M.final_error(tr),
+        "chattering_index": M.chattering_index(tr, grid=grid),
+    }
+    assert list(got) == list(M.NAMES)
+    for k in M.NAMES:
+        np.testing.assert_array_equal(got[k], want[k])  # the same kernels on the same arrays
+    with pytest.raises(L.ParameterError, match="unknown metrics \\['peak_u'\\]"):
+        M.evaluate(tr, ["peak_u"])

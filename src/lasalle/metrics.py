@@ -24,6 +24,8 @@ The definitions, with worked examples, are in ``docs/metrics.md``.
 from __future__ import annotations
 
 import numbers
+from collections.abc import Sequence
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -267,20 +269,56 @@ def _valid_prefix(traj: Trajectory) -> tuple[NDArray[np.bool_], NDArray[np.int64
     ParameterError
         If a run has no valid sample at all.
     """
-    n = _prefix_lengths(np.ascontiguousarray(traj.x, dtype=np.float64), np.ascontiguousarray(traj.u, dtype=np.float64))
-    mask = np.arange(traj.t.shape[0])[None, :] < n[:, None]
-    empty = np.flatnonzero(n == 0)
-    if empty.size:
-        raise ParameterError(
-            f"runs {empty.tolist()} have no finite sample (their first row is not finite); "
-            "a Trajectory needs at least x(t0) and u(t0)"
-        )
-    return mask, n
+    n = _Prepared(traj).n
+    return np.arange(traj.t.shape[0])[None, :] < n[:, None], n
 
 
 def _last(a: NDArray[Any], n: NDArray[np.int64]) -> NDArray[Any]:
     """``a[b, n[b] - 1]`` for each run: the value at the last valid sample."""
     return a[np.arange(a.shape[0]), n - 1]
+
+
+class _Prepared:
+    """What several metrics of one trajectory share, each computed on first use only: the
+    contiguous arrays, the valid-prefix lengths, the set points and the error.
+
+    Lives for one call of a metric (or of :func:`evaluate`); never stored on the Trajectory,
+    whose arrays a caller may change afterwards.
+    """
+
+    def __init__(self, traj: Trajectory) -> None:
+        self.traj = traj
+
+    @cached_property
+    def t(self) -> NDArray[np.float64]:
+        return np.asarray(self.traj.t, dtype=np.float64)
+
+    @cached_property
+    def x(self) -> NDArray[np.float64]:
+        return np.ascontiguousarray(self.traj.x, dtype=np.float64)
+
+    @cached_property
+    def u(self) -> NDArray[np.float64]:
+        return np.ascontiguousarray(self.traj.u, dtype=np.float64)
+
+    @cached_property
+    def n(self) -> NDArray[np.int64]:
+        n = _prefix_lengths(self.x, self.u)
+        empty = np.flatnonzero(n == 0)
+        if empty.size:
+            raise ParameterError(
+                f"runs {empty.tolist()} have no finite sample (their first row is not finite); "
+                "a Trajectory needs at least x(t0) and u(t0)"
+            )
+        return n
+
+    @cached_property
+    def r(self) -> NDArray[np.float64]:
+        return _setpoints(self.traj)
+
+    @cached_property
+    def e(self) -> NDArray[np.float64]:
+        return _error_norm(self.x, self.r)
 
 
 def error_signal(traj: Trajectory) -> NDArray[np.float64]:
@@ -302,8 +340,7 @@ def error_signal(traj: Trajectory) -> NDArray[np.float64]:
     IncompatibleSystemError
         For :class:`~lasalle.ZeroInput` (no set point) or a controller lasalle does not know.
     """
-    r = _setpoints(traj)
-    return _error_norm(np.ascontiguousarray(traj.x, dtype=np.float64), r)
+    return _Prepared(traj).e
 
 
 def _last_above(e: NDArray[np.float64], mask: NDArray[np.bool_], level: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -349,12 +386,14 @@ def settling_time(traj: Trajectory, *, fraction: float = SETTLING_FRACTION) -> N
     IncompatibleSystemError
         If the controller has no set point (see :func:`error_signal`).
     """
+    return _settling_time(_Prepared(traj), fraction)
+
+
+def _settling_time(p: _Prepared, fraction: float) -> NDArray[np.float64]:
     if not (isinstance(fraction, numbers.Real) and 0.0 < fraction < 1.0):
         raise ParameterError(f"fraction must lie in (0, 1), e.g. 0.02 for the 2 % settling time; got {fraction!r}")
-    e = error_signal(traj)
-    _, n = _valid_prefix(traj)
-    failed = np.asarray(traj.status) != Status.OK
-    return _settle(np.asarray(traj.t, dtype=np.float64), np.ascontiguousarray(e), n, float(fraction), failed)
+    failed = np.asarray(p.traj.status) != Status.OK
+    return _settle(p.t, p.e, p.n, float(fraction), failed)
 
 
 def overshoot_components(traj: Trajectory) -> NDArray[np.float64]:
@@ -380,9 +419,11 @@ def overshoot_components(traj: Trajectory) -> NDArray[np.float64]:
     IncompatibleSystemError
         If the controller has no set point (see :func:`error_signal`).
     """
-    r = _setpoints(traj)
-    _, n = _valid_prefix(traj)
-    return _overshoot(np.ascontiguousarray(traj.x, dtype=np.float64), r, n, OVERSHOOT_SKIP)
+    return _overshoot_components(_Prepared(traj))
+
+
+def _overshoot_components(p: _Prepared) -> NDArray[np.float64]:
+    return _overshoot(p.x, p.r, p.n, OVERSHOOT_SKIP)
 
 
 def overshoot(traj: Trajectory) -> NDArray[np.float64]:
@@ -399,8 +440,8 @@ def peak_input(traj: Trajectory) -> NDArray[np.float64]:
         [N m] for the two-link arm and the rigid body, [N m/s] for the scalar arm (its input is
         the torque rate ``tau``).
     """
-    _, n = _valid_prefix(traj)
-    return _peak(np.ascontiguousarray(traj.u, dtype=np.float64), n)
+    p = _Prepared(traj)
+    return _peak(p.u, p.n)
 
 
 def input_energy(traj: Trajectory) -> NDArray[np.float64]:
@@ -415,8 +456,8 @@ def input_energy(traj: Trajectory) -> NDArray[np.float64]:
         [N^2 m^2 s] for the two-link arm and the rigid body, [N^2 m^2 / s] for the scalar arm;
         0 for a run with a single valid sample.
     """
-    _, n = _valid_prefix(traj)
-    return _energy(np.asarray(traj.t, dtype=np.float64), np.ascontiguousarray(traj.u, dtype=np.float64), n)
+    p = _Prepared(traj)
+    return _energy(p.t, p.u, p.n)
 
 
 def final_error(traj: Trajectory) -> NDArray[np.float64]:
@@ -424,9 +465,8 @@ def final_error(traj: Trajectory) -> NDArray[np.float64]:
 
     For a run that stopped early this is the error when it stopped, not at ``t_final``.
     """
-    e = error_signal(traj)
-    _, n = _valid_prefix(traj)
-    return _last(e, n)
+    p = _Prepared(traj)
+    return _last(p.e, p.n)
 
 
 def _resample(traj: Trajectory, grid: ArrayLike) -> NDArray[np.float64]:
@@ -487,10 +527,54 @@ def chattering_index(traj: Trajectory, *, grid: ArrayLike | None = None) -> NDAr
     ShapeError, ParameterError
         If ``grid`` is not a 1-D increasing array of at least 3 times inside the output times.
     """
+    return _chattering_index(_Prepared(traj), grid)
+
+
+def _chattering_index(p: _Prepared, grid: ArrayLike | None) -> NDArray[np.float64]:
     if grid is None:
-        _, n = _valid_prefix(traj)
-        u = np.ascontiguousarray(traj.u, dtype=np.float64)
-    else:
-        u = np.ascontiguousarray(_resample(traj, grid), dtype=np.float64)
-        n = np.sum(_prefix(np.all(np.isfinite(u), axis=-1)), axis=1).astype(np.int64)
+        return _chatter(p.u, p.n, CHATTER_FLOOR)
+    u = np.ascontiguousarray(_resample(p.traj, grid), dtype=np.float64)
+    n = np.sum(_prefix(np.all(np.isfinite(u), axis=-1)), axis=1).astype(np.int64)
     return _chatter(u, n, CHATTER_FLOOR)
+
+
+#: The metrics :func:`evaluate` knows, by name.
+NAMES = ("settling_time", "overshoot", "peak_input", "input_energy", "final_error", "chattering_index")
+
+
+def evaluate(
+    traj: Trajectory, names: Sequence[str], *, fraction: float = SETTLING_FRACTION, grid: ArrayLike | None = None
+) -> dict[str, NDArray[np.float64]]:
+    """Several metrics of ``traj`` at once, ``{name: (B,)}``, each equal to its function's.
+
+    The valid prefix, the set points and the error are computed once for all of them (a sweep
+    or a report table asks for four to six metrics of every chunk).
+
+    Parameters
+    ----------
+    traj : Trajectory
+    names : sequence of str
+        Among :data:`NAMES`.
+    fraction : float
+        Band of ``settling_time``.
+    grid : (N,) array, optional
+        Grid of ``chattering_index``.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown name (the message lists :data:`NAMES`), or as the metric functions do.
+    """
+    unknown = [n for n in names if n not in NAMES]
+    if unknown:
+        raise ParameterError(f"unknown metrics {unknown}; lasalle.metrics.evaluate knows {', '.join(NAMES)}")
+    p = _Prepared(traj)
+    compute = {
+        "settling_time": lambda: _settling_time(p, fraction),
+        "overshoot": lambda: np.max(_overshoot_components(p), axis=1),
+        "peak_input": lambda: _peak(p.u, p.n),
+        "input_energy": lambda: _energy(p.t, p.u, p.n),
+        "final_error": lambda: _last(p.e, p.n),
+        "chattering_index": lambda: _chattering_index(p, grid),
+    }
+    return {n: compute[n]() for n in names}

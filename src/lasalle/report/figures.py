@@ -440,12 +440,9 @@ def figure_metrics(fr: FigureRuns) -> list[dict[str, Any]]:
             t_hi = tr.t[-1]
             grid = np.arange(0.0, t_hi - 1e-12, h)
             grid = grid if grid.size >= 3 else None
-            ts = metrics.settling_time(tr)
-            os_ = metrics.overshoot(tr)
-            pk = metrics.peak_input(tr)
-            en = metrics.input_energy(tr)
-            fe = metrics.final_error(tr)
-            ch = metrics.chattering_index(tr, grid=grid)
+            m = metrics.evaluate(tr, metrics.NAMES, grid=grid)
+            ts, os_, pk, en, fe, ch = (m[k] for k in ("settling_time", "overshoot", "peak_input", "input_energy",
+                                                       "final_error", "chattering_index"))
             for b in range(tr.n_runs):
                 rows.append({
                     "mode": mode.value, "case": label, "run": b,

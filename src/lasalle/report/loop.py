@@ -15,12 +15,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._validate import finite_scalar
 from ..errors import ParameterError, ShapeError
 from ..plants import ScalarArm, TwoLinkArm
 from ..sim import Status, Trajectory
+from ..sim.simulate import check_initial_states
 
 
 # ---------------------------------------------------------------------------------------------
@@ -104,7 +105,7 @@ def report_loop(
     bound = finite_scalar("divergence_bound", divergence_bound, positive=True)
     if solver.dt > t_final:
         raise ParameterError(f"dt must be <= t_final = {t_final}; got dt = {solver.dt}")
-    x = _check_states("x0", x0, plant.n_states)
+    x = check_initial_states(x0, plant.n_states)
     if n_positions >= plant.n_states:
         raise ParameterError(f"n_positions must be < the plant's {plant.n_states} states; got {n_positions}")
     n_steps = math.floor(t_final / solver.dt * (1 + 1e-12))
@@ -118,18 +119,6 @@ def report_loop(
         t=t, x=X, u=U, V=V, status=status, t_end=t_end, n_steps=np.full(x.shape[0], n_steps),
         n_rejected=np.zeros(x.shape[0], dtype=np.int64), plant=plant, controller=controller, solver=solver,
     )
-
-
-def _check_states(name: str, x0: ArrayLike, n: int) -> NDArray[np.float64]:
-    try:
-        a = np.array(x0, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be an array of real numbers; got {x0!r}") from None
-    if a.ndim != 2 or a.shape[1] != n or a.shape[0] == 0:
-        raise ShapeError(f"{name} must have shape (B, {n}) with B >= 1; got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ParameterError(f"{name} must be finite; got {a.tolist()}")
-    return a
 
 
 def _semi_implicit(plant, controller, x0, dt, n_steps, n_pos, bound):
@@ -196,7 +185,7 @@ def report_loop_sweep(plant: Any, controller: Any, x0: ArrayLike, t_final: float
     """
     t_final = finite_scalar("t_final", t_final, positive=True)
     bound = finite_scalar("divergence_bound", divergence_bound, positive=True)
-    x = _check_states("x0", x0, plant.n_states)
+    x = check_initial_states(x0, plant.n_states)
     if x.shape[0] != 1:
         raise ShapeError(f"x0 must hold one initial state, shape (1, {plant.n_states}); got shape {x.shape}")
     solvers = [SemiImplicitEuler(dt=float(d), n_positions=n_positions) for d in np.atleast_1d(dts)]

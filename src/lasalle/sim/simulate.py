@@ -138,7 +138,7 @@ def simulate(
     plant0 = plant if plants is None else plants[0]
     controller0 = controller if controllers is None else controllers[0]
     sys = system_code(plant0, controller0)
-    x0 = _check_x0(x0, plant0.n_states)
+    x0 = check_initial_states(x0, plant0.n_states)
     B = x0.shape[0]
     # Writable C-ordered copies for every B: a read-only view (what broadcasting gives for
     # B = 1) is another Numba type and would compile the kernel a second time.
@@ -187,7 +187,14 @@ def _param_rows(name: str, first: Any, objs: tuple[Any, ...] | None, B: int) -> 
     return np.ascontiguousarray(np.stack(rows)[which])
 
 
-def _check_x0(x0: ArrayLike, n: int) -> NDArray[np.float64]:
+def check_initial_states(x0: ArrayLike, n: int) -> NDArray[np.float64]:
+    """``x0`` as a C-ordered ``(B, n)`` float array, ``B >= 1``, finite.
+
+    Raises
+    ------
+    ShapeError, ParameterError
+        Naming ``x0``, the expected shape and what was given.
+    """
     try:
         a = np.array(x0, dtype=np.float64)
     except (TypeError, ValueError):

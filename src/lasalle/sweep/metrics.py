@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import enum
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from types import MappingProxyType
 from typing import Any
@@ -29,14 +29,14 @@ class Metric(enum.StrEnum):
     CERTIFICATE = "certificate"  #: :func:`lasalle.verify` verdict per gain point (coded, see VERDICT_CODES)
 
 
-#: Functions ``Trajectory -> (B,)`` of the per-run metrics.
-RUN_METRICS: MappingProxyType[Metric, Callable[[Trajectory], NDArray[np.float64]]] = MappingProxyType({
-    Metric.SETTLING_TIME: M.settling_time,
-    Metric.OVERSHOOT: M.overshoot,
-    Metric.PEAK_U: M.peak_input,
-    Metric.CHATTERING: M.chattering_index,
-    Metric.FINAL_ERROR: M.final_error,
-    Metric.INPUT_ENERGY: M.input_energy,
+#: The :mod:`lasalle.metrics` name (``lasalle.metrics.evaluate``) of each per-run metric.
+RUN_METRICS: MappingProxyType[Metric, str] = MappingProxyType({
+    Metric.SETTLING_TIME: "settling_time",
+    Metric.OVERSHOOT: "overshoot",
+    Metric.PEAK_U: "peak_input",
+    Metric.CHATTERING: "chattering_index",
+    Metric.FINAL_ERROR: "final_error",
+    Metric.INPUT_ENERGY: "input_energy",
 })
 
 #: What each metric is, for the store's attributes.
@@ -98,7 +98,8 @@ def run_metrics(traj: Trajectory, metrics: Sequence[Metric], threads: int | None
 
     def block(lo: int, hi: int) -> list[NDArray[np.float64]]:
         sub = traj if (lo, hi) == (0, B) else traj.select(slice(lo, hi))
-        return [np.asarray(RUN_METRICS[m](sub), dtype=np.float64) for m in wanted]
+        values = M.evaluate(sub, [RUN_METRICS[m] for m in wanted])
+        return [np.asarray(values[RUN_METRICS[m]], dtype=np.float64) for m in wanted]
 
     if B <= METRIC_BLOCK_RUNS and (threads == 1 or B < 2 * threads):
         parts = [block(0, B)]

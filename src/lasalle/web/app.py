@@ -242,14 +242,8 @@ def _simulate(s: S.Setup) -> Any:
 
 
 #: The metrics of every response, by name.
-METRICS: dict[str, Callable[[Any], np.ndarray]] = {
-    "settling_time": MX.settling_time,
-    "overshoot": MX.overshoot,
-    "peak_input": MX.peak_input,
-    "chattering_index": MX.chattering_index,
-    "final_error": MX.final_error,
-    "input_energy": MX.input_energy,
-}
+#: The metrics of every simulate response (lasalle.metrics names, also the response's keys).
+METRICS = ("settling_time", "overshoot", "peak_input", "chattering_index", "final_error", "input_energy")
 
 
 def _metrics_raw(traj: Any) -> dict[str, np.ndarray]:
@@ -260,8 +254,8 @@ def _metrics_raw(traj: Any) -> dict[str, np.ndarray]:
     if idx.size == 0:
         return out
     sub = traj if idx.size == traj.n_runs else traj.select(idx)
-    for k, f in METRICS.items():
-        out[k][idx] = f(sub)
+    for k, v in MX.evaluate(sub, METRICS).items():
+        out[k][idx] = v
     return out
 
 
