@@ -620,3 +620,10 @@ def test_rigid_body_equality_and_replace():
     assert b.kinematics == MRP()
     with pytest.raises(ParameterError, match=r"J must be symmetric positive definite"):
         dataclasses.replace(a, J=-np.eye(3))
+
+
+@pytest.mark.parametrize("plant", [TwoLinkArm(), ScalarArm(), RigidBody()], ids=lambda p: type(p).__name__)
+def test_every_state_and_input_has_a_unit(plant):
+    assert len(plant.state_units) == len(plant.state_names) == plant.n_states
+    assert len(plant.input_units) == len(plant.input_names) == plant.n_inputs
+    assert all(isinstance(u, str) and u for u in plant.state_units + plant.input_units)

@@ -33,7 +33,9 @@ METRICS = ("settling_time", "overshoot", "peak_input", "chattering_index", "fina
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(create_app(warm=False)) as c:
+    # warm: the kernels are compiled before the first request (a cold Numba cache on a fresh
+    # clone takes longer than the 10 s wall-time limit the requests run under)
+    with TestClient(create_app()) as c:
         yield c
 
 
@@ -310,7 +312,7 @@ def test_sweep_errors_name_the_field(client, extra, field, match):
 def small():
     limits = Limits(max_runs=2, max_points=5000, max_steps=10_000, max_sweep_cells=4, max_sweep_points=6000,
                     max_body_bytes=4000)
-    with TestClient(create_app(limits, warm=False)) as c:
+    with TestClient(create_app(limits)) as c:  # warm, as in client()
         yield c
 
 

@@ -78,6 +78,9 @@ class RigidBody(ArrayFieldsEq):
     n_inputs: ClassVar[int] = 3
     state_names: ClassVar[tuple[str, ...]] = ("rho1", "rho2", "rho3", "omega1", "omega2", "omega3")
     input_names: ClassVar[tuple[str, ...]] = ("u1", "u2", "u3")
+    #: Units of the states and inputs, in the order of the names (figures, tables, the web page).
+    state_units: ClassVar[tuple[str, ...]] = ("-", "-", "-", "rad/s", "rad/s", "rad/s")
+    input_units: ClassVar[tuple[str, ...]] = ("N m", "N m", "N m")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "J", spd_matrix("J", self.J, 3))

@@ -71,6 +71,9 @@ class ScalarArm:
     n_inputs: ClassVar[int] = 1
     state_names: ClassVar[tuple[str, ...]] = ("q", "dq", "xi")
     input_names: ClassVar[tuple[str, ...]] = ("tau",)
+    #: Units of the states and inputs, in the order of the names (figures, tables, the web page).
+    state_units: ClassVar[tuple[str, ...]] = ("rad", "rad/s", "N m")
+    input_units: ClassVar[tuple[str, ...]] = ("N m/s",)
 
     def __post_init__(self) -> None:
         p1 = finite_scalar("p1", self.p1)

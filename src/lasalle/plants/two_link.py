@@ -112,6 +112,9 @@ class TwoLinkArm(ArrayFieldsEq):
     n_inputs: ClassVar[int] = 2
     state_names: ClassVar[tuple[str, ...]] = ("q1", "q2", "dq1", "dq2")
     input_names: ClassVar[tuple[str, ...]] = ("u1", "u2")
+    #: Units of the states and inputs, in the order of the names (figures, tables, the web page).
+    state_units: ClassVar[tuple[str, ...]] = ("rad", "rad", "rad/s", "rad/s")
+    input_units: ClassVar[tuple[str, ...]] = ("N m", "N m")
 
     def __post_init__(self) -> None:
         for name in ("m1", "m2", "l1", "l2"):

@@ -420,10 +420,11 @@ METRIC_COLUMNS = ("settling_time_s", "overshoot_pct", "peak_u", "u_energy", "fin
 
 
 def input_units(plant: Any) -> tuple[str, str]:
-    """Units of ``peak |u|`` and of ``int |u|^2 dt`` for ``plant``."""
-    if isinstance(plant, ScalarArm):
-        return "N m/s", "N^2 m^2/s"
-    return "N m", "N^2 m^2 s"
+    """Units of ``peak |u|`` and of ``int |u|^2 dt`` for ``plant`` (from its ``input_units``)."""
+    u = plant.input_units[0]
+    if u == "N m/s":
+        return u, "N^2 m^2/s"
+    return u, "N^2 m^2 s"
 
 
 def figure_metrics(fr: FigureRuns) -> list[dict[str, Any]]:

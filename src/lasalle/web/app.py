@@ -209,13 +209,15 @@ class ServerState:
             self.ready.set()
 
     def warm_up(self) -> None:
-        """Load (or compile) every system's kernel with a short run; then mark the server ready."""
+        """Load (or compile) every system's kernel and the metrics' with a short run; then mark the
+        server ready (a cold compile takes seconds, which must not count against a request's
+        wall-time limit)."""
         t0 = time.perf_counter()
         try:
             for name in S.SYSTEMS:
                 req = M.SIMULATE_MODELS[name](system=name, t_final=0.01)
                 s = S.setup(req, self.limits)
-                simulate(s.plant, s.controller, s.x0, s.t_final, solver=s.solver)
+                _metrics_raw(simulate(s.plant, s.controller, s.x0, s.t_final, solver=s.solver))
         except Exception:
             log.exception("warm-up failed; the first requests compile the kernels themselves")
         finally:

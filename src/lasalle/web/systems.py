@@ -247,24 +247,21 @@ SYSTEMS: Mapping[str, SystemDef] = MappingProxyType({
 })
 
 
-#: Units of each system's series and of the metrics that carry one (docs/metrics.md): the
-#: states and inputs as in the plants' docs; V is an energy except the backstepping V1,
-#: which adds rad^2, (rad/s)^2 and (N m)^2 halves.
-UNITS: Mapping[str, Mapping[str, str]] = MappingProxyType({
-    "two-link": MappingProxyType({
-        "q1": "rad", "q2": "rad", "dq1": "rad/s", "dq2": "rad/s", "u1": "N m", "u2": "N m", "V": "J",
-        "peak_input": "N m", "input_energy": "N^2 m^2 s", "final_error": "rad",
-    }),
-    "scalar-arm": MappingProxyType({
-        "q": "rad", "dq": "rad/s", "xi": "N m", "tau": "N m/s", "V": "mixed",
-        "peak_input": "N m/s", "input_energy": "N^2 m^2/s", "final_error": "rad",
-    }),
-    "rigid-body": MappingProxyType({
-        **{f"rho{i}": "-" for i in (1, 2, 3)}, **{f"omega{i}": "rad/s" for i in (1, 2, 3)},
-        **{f"u{i}": "N m" for i in (1, 2, 3)}, "V": "J",
-        "peak_input": "N m", "input_energy": "N^2 m^2 s", "final_error": "-",
-    }),
+#: Units of what each system's plots show beyond its plant's states and inputs (which carry
+#: their own, ``state_units`` / ``input_units``): V is an energy except the backstepping V1,
+#: which adds rad^2, (rad/s)^2 and (N m)^2 halves; and the metrics that have a unit.
+EXTRA_UNITS: Mapping[str, Mapping[str, str]] = MappingProxyType({
+    "two-link": MappingProxyType({"V": "J", "peak_input": "N m", "input_energy": "N^2 m^2 s", "final_error": "rad"}),
+    "scalar-arm": MappingProxyType({"V": "mixed", "peak_input": "N m/s", "input_energy": "N^2 m^2/s",
+                                    "final_error": "rad"}),
+    "rigid-body": MappingProxyType({"V": "J", "peak_input": "N m", "input_energy": "N^2 m^2 s", "final_error": "-"}),
 })
+
+
+def units(plant: Any, system: str) -> dict[str, str]:
+    """Unit of every CSV column of ``plant`` and of the dimensional metrics of ``system``."""
+    return {**dict(zip(plant.state_names, plant.state_units)), **dict(zip(plant.input_names, plant.input_units)),
+            **EXTRA_UNITS[system]}
 
 
 def system_info() -> list[M.SystemInfo]:
@@ -275,7 +272,7 @@ def system_info() -> list[M.SystemInfo]:
         columns = [*plant.state_names, *plant.input_names, "V"]
         out.append(M.SystemInfo(name=name, title=d.title, columns=columns, states=list(plant.state_names),
                                 inputs=list(plant.input_names), t_final=C.T_FINAL[name],
-                                params=list(d.specs), units=dict(UNITS[name])))
+                                params=list(d.specs), units=units(plant, name)))
     return out
 
 
