@@ -14,9 +14,10 @@ done, 2 bad input (or a store of a different sweep), 130 interrupted (Ctrl-C: re
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Annotated, Any, Optional
@@ -27,57 +28,42 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+from . import cli as base
+from .cli import (
+    INTEGRATION_OPTIONS, CliError, _Common, _opt, build_system, integration, make_command, system_annotations,
+)
+from .declare.edge import edge_options
+from .declare.registry import System, discover
 from .errors import LasalleError
-from .report import cases as C
-
-# The group, its table of commands and register() come before the import of lasalle.cli: that
-# module imports this one at its end and calls register(); when this module is imported first,
-# lasalle.cli runs (and calls register) in the middle of this import, and Typer only reads the
-# group's commands later, when the command line is parsed.
-sweep_app = typer.Typer(
-    help="Sweep gains x initial conditions through the batched simulator; metrics into a resumable Zarr store.",
-    no_args_is_help=True,
-    rich_markup_mode="rich",
-)
-_COMMANDS: dict[str, Any] = {}
-#: The sub-commands of ``lasalle sweep`` by system name (filled once, as this module loads).
-SWEEP_COMMANDS: Mapping[str, Any] = MappingProxyType(_COMMANDS)
-
-
-def register(app: typer.Typer, groups: Mapping[str, Mapping[str, Any]]) -> Mapping[str, Mapping[str, Any]]:
-    """Add the ``sweep`` group to the root ``app``; return ``groups`` with ``sweep`` added.
-
-    ``groups`` is :data:`lasalle.cli.GROUP_COMMANDS`, the groups whose arguments the
-    pre-pass checks (so that ``--kp 10 20`` and ``--q-ref 0.4 0`` take their numbers as in
-    ``lasalle simulate``); cli.py rebinds it to the result.
-    """
-    app.add_typer(sweep_app, name="sweep")
-    return MappingProxyType({**groups, "sweep": SWEEP_COMMANDS})
-
-
-from . import cli as base  # noqa: E402
-from .cli import (  # noqa: E402
-    AttJ, AttK1, AttK2, AttKinematics, AttLaw, AttShadow, ArmDamping, ArmG, ArmK1, ArmKp, ArmL1, ArmL2, ArmM1,
-    ArmM2, ArmQRef, Atol, BsK, BsLaw, BsP1, BsP3, BsQRef, CliError, Dt, Rtol, SamplePeriod, SolverOpt, TFinal, TStep,
-    _Common, _opt, _make_solver, _t_eval, _t_final, rigid_body_system, scalar_arm_system, two_link_system,
-)
 
 #: Exit status of an interrupted sweep (Ctrl-C), as shells use for SIGINT.
 EXIT_INTERRUPTED = 130
 
-#: Base initial state of each system: the states not on an --ic-grid / --ic-range.
-BASE_STATES: Mapping[str, tuple[float, ...]] = MappingProxyType({
-    "two-link": (*C.TWO_LINK_Q0, *C.TWO_LINK_DQ0),
-    "scalar-arm": (C.SCALAR_ARM_Q0, C.SCALAR_ARM_DQ0, C.SCALAR_ARM_XI0),
-    "rigid-body": (*C.RIGID_BODY_RHO0, *C.RIGID_BODY_OMEGA0),
-})
 
-#: The box of --ic-random when no --ic-range is given.
-DEFAULT_RANGES: Mapping[str, Mapping[str, tuple[float, float]]] = MappingProxyType({
-    "two-link": {"q1": (-math.pi, math.pi), "q2": (-math.pi, math.pi)},
-    "scalar-arm": {"q": (-math.pi, math.pi)},
-    "rigid-body": {"rho1": (-1.0, 1.0), "rho2": (-1.0, 1.0), "rho3": (-1.0, 1.0)},
-})
+class _BaseStates(Mapping[str, tuple[float, ...]]):
+    """The base initial state of each of lasalle's own systems (its declared ``x0``), by name."""
+
+    def _systems(self) -> Mapping[str, System]:
+        return discover(environment=False, entry_points=False).systems
+
+    def __getitem__(self, name: str) -> tuple[float, ...]:
+        return self._systems()[name].x0()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._systems())
+
+    def __len__(self) -> int:
+        return len(self._systems())
+
+
+#: Base initial state of each built-in system: the states not on an --ic-grid / --ic-range.
+BASE_STATES: Mapping[str, tuple[float, ...]] = _BaseStates()
+
+
+def default_ranges(system: System) -> dict[str, tuple[float, float]]:
+    """The box of ``--ic-random`` without ``--ic-range``: every state's declared range."""
+    return {s.name: s.range for s in system.plant.states if s.range is not None}
+
 
 _SWEEP = "Sweep"
 _EXEC = "Execution"
@@ -99,8 +85,8 @@ IcRandom = Annotated[Optional[int], _opt("--ic-random", "N random initial states
 Seed = Annotated[Optional[int], _opt("--seed", "Seed of --ic-random (default 0).", _SWEEP)]
 IcRange = Annotated[
     Optional[list[str]],
-    _opt("--ic-range", "Box of --ic-random, STATE=LOW:HIGH, repeatable (default: angles in [-pi, pi], "
-         "rigid body rho in [-1, 1]^3).", _SWEEP, "STATE=LOW:HIGH"),
+    _opt("--ic-range", "Box of --ic-random, STATE=LOW:HIGH, repeatable (default: every state's declared range).",
+         _SWEEP, "STATE=LOW:HIGH"),
 ]
 Metrics = Annotated[
     Optional[str],
@@ -141,9 +127,9 @@ def _axes(option: str, texts: Sequence[str] | None) -> list[Any]:
     return out
 
 
-def _ranges(system: str, texts: Sequence[str] | None) -> dict[str, tuple[float, float]]:
+def _ranges(system: System, texts: Sequence[str] | None) -> dict[str, tuple[float, float]]:
     if not texts:
-        return dict(DEFAULT_RANGES[system])
+        return default_ranges(system)
     out = {}
     for t in texts:
         name, eq, spec = t.partition("=")
@@ -158,11 +144,11 @@ def _ranges(system: str, texts: Sequence[str] | None) -> dict[str, tuple[float, 
     return out
 
 
-def _initial_conditions(system: str, ic_grid: Sequence[str] | None, ic_random: int | None, seed: int | None,
+def _initial_conditions(system: System, ic_grid: Sequence[str] | None, ic_random: int | None, seed: int | None,
                         ic_range: Sequence[str] | None) -> Any:
     from .sweep import ICGrid, ICPoints, ICRandom
 
-    base_x = np.array(BASE_STATES[system])
+    base_x = np.array(system.x0())
     if ic_grid and ic_random is not None:
         raise CliError("--ic-grid and --ic-random exclude each other; got both")
     if ic_random is None and (seed is not None or ic_range):
@@ -203,18 +189,15 @@ def _plot_pairs(texts: Sequence[str] | None) -> list[tuple[str, str]]:
     return out
 
 
-def _run_sweep(system: str, plant: Any, controller: Any, *, grid: Sequence[str] | None, ic_grid: Sequence[str] | None,
+def _run_sweep(system: System, plant: Any, controller: Any, *, grid: Sequence[str] | None, ic_grid: Sequence[str] | None,
                ic_random: int | None, seed: int | None, ic_range: Sequence[str] | None, metrics: str | None,
                out: Path, plot: Sequence[str] | None, chunk_runs: int | None, scheduler: str | None,
                local_cluster: int | None, new_store: bool, trajectories: bool, common: _Common) -> None:
     from .sweep import DEFAULT_CHUNK_RUNS, SweepInterrupted, prepare, sweep
     from .sweep.metrics import DEFAULT_METRICS
 
-    t_final = _t_final(system, common)
-    solver = _make_solver(common, t_final)
-    t_eval = _t_eval(common, t_final)
-    if common.sample_period is not None and not common.sample_period > 0:
-        raise CliError(f"--sample-period must be > 0 [s]; got {common.sample_period:g}")
+    setting = integration(system, common)
+    t_final, solver, t_eval = setting.t_final, setting.solver, setting.t_eval
     axes = _axes("--grid", grid)
     ics = _initial_conditions(system, ic_grid, ic_random, seed, ic_range)
     names = [m.strip() for m in metrics.split(",")] if metrics else [m.value for m in DEFAULT_METRICS]
@@ -237,7 +220,7 @@ def _run_sweep(system: str, plant: Any, controller: Any, *, grid: Sequence[str] 
     columns = (TextColumn("[progress.description]{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[rate]}"), TextColumn("left"), TimeRemainingColumn())
     bar = Progress(*columns, console=stderr, transient=False)
-    task = bar.add_task(f"sweep {system}", total=plan.n_runs, rate="")
+    task = bar.add_task(f"sweep {system.name}", total=plan.n_runs, rate="")
     tasks: dict[str, Any] = {"runs": task}
 
     def progress(done: int, total: int, unit: str) -> None:
@@ -301,122 +284,26 @@ def _plots(out: Path, pairs: Sequence[tuple[str, str]], ics: Any) -> list[Path]:
     return files
 
 
-def _common(out: Path, t_final: float | None, solver: Any, dt: float | None, rtol: float | None, atol: float | None,
-            sample_period: float | None, t_step: float | None) -> _Common:
-    return _Common(out, None, t_final, solver, dt, rtol, atol, sample_period, t_step)
+def sweep_command(system: System) -> Any:
+    """``lasalle sweep SYSTEM``: the system's plant and controller options (fixed values for all runs),
+    its integration options, the axes and the execution options."""
 
+    def handler(**kw: Any) -> None:
+        plant, controller, _ = build_system(system, kw)
+        common = _Common(kw["out"], None, *(kw[n] for n, _ in INTEGRATION_OPTIONS))
+        _run_sweep(system, plant, controller, grid=kw["grid"], ic_grid=kw["ic_grid"], ic_random=kw["ic_random"],
+                   seed=kw["seed"], ic_range=kw["ic_range"], metrics=kw["metrics"], out=kw["out"], plot=kw["plot"],
+                   chunk_runs=kw["chunk_runs"], scheduler=kw["scheduler"], local_cluster=kw["local_cluster"],
+                   new_store=kw["new_store"], trajectories=kw["trajectories"], common=common)
 
-@sweep_app.command("two-link")
-def sweep_two_link(
-    out: OutDir,
-    grid: Grid = None,
-    ic_grid: IcGrid = None,
-    ic_random: IcRandom = None,
-    seed: Seed = None,
-    ic_range: IcRange = None,
-    metrics: Metrics = None,
-    plot: PlotAxes = None,
-    kp: ArmKp = None,
-    k1: ArmK1 = None,
-    q_ref: ArmQRef = None,
-    damping: ArmDamping = None,
-    m1: ArmM1 = None,
-    m2: ArmM2 = None,
-    l1: ArmL1 = None,
-    l2: ArmL2 = None,
-    g: ArmG = None,
-    t_final: TFinal = None,
-    solver: SolverOpt = None,
-    dt: Dt = None,
-    rtol: Rtol = None,
-    atol: Atol = None,
-    sample_period: SamplePeriod = None,
-    t_step: TStep = None,
-    chunk_runs: ChunkRuns = None,
-    scheduler: Scheduler = None,
-    local_cluster: LocalCluster = None,
-    new_store: NewStore = False,
-    trajectories: Trajectories = False,
-) -> None:
-    """Two-link arm under u = g(q) - Kp (q - q_ref) - k1 tanh(dq); axes e.g. k1, Kp, D, m2, q_ref1; q1, q2, dq1, dq2."""
-    plant, controller = two_link_system(kp, k1, q_ref, damping, m1, m2, l1, l2, g)
-    _run_sweep("two-link", plant, controller, grid=grid, ic_grid=ic_grid, ic_random=ic_random, seed=seed,
-               ic_range=ic_range, metrics=metrics, out=out, plot=plot, chunk_runs=chunk_runs, scheduler=scheduler,
-               local_cluster=local_cluster, new_store=new_store, trajectories=trajectories,
-               common=_common(out, t_final, solver, dt, rtol, atol, sample_period, t_step))
-
-
-@sweep_app.command("scalar-arm")
-def sweep_scalar_arm(
-    out: OutDir,
-    grid: Grid = None,
-    ic_grid: IcGrid = None,
-    ic_random: IcRandom = None,
-    seed: Seed = None,
-    ic_range: IcRange = None,
-    metrics: Metrics = None,
-    plot: PlotAxes = None,
-    law: BsLaw = None,
-    k: BsK = None,
-    q_ref: BsQRef = None,
-    p1: BsP1 = None,
-    p3: BsP3 = None,
-    t_final: TFinal = None,
-    solver: SolverOpt = None,
-    dt: Dt = None,
-    rtol: Rtol = None,
-    atol: Atol = None,
-    sample_period: SamplePeriod = None,
-    t_step: TStep = None,
-    chunk_runs: ChunkRuns = None,
-    scheduler: Scheduler = None,
-    local_cluster: LocalCluster = None,
-    new_store: NewStore = False,
-    trajectories: Trajectories = False,
-) -> None:
-    """Scalar arm with integrator under backstepping; axes e.g. k, q_ref, p1, p3; q, dq, xi."""
-    plant, controller = scalar_arm_system(law, k, q_ref, p1, p3)
-    _run_sweep("scalar-arm", plant, controller, grid=grid, ic_grid=ic_grid, ic_random=ic_random, seed=seed,
-               ic_range=ic_range, metrics=metrics, out=out, plot=plot, chunk_runs=chunk_runs, scheduler=scheduler,
-               local_cluster=local_cluster, new_store=new_store, trajectories=trajectories,
-               common=_common(out, t_final, solver, dt, rtol, atol, sample_period, t_step))
-
-
-@sweep_app.command("rigid-body")
-def sweep_rigid_body(
-    out: OutDir,
-    grid: Grid = None,
-    ic_grid: IcGrid = None,
-    ic_random: IcRandom = None,
-    seed: Seed = None,
-    ic_range: IcRange = None,
-    metrics: Metrics = None,
-    plot: PlotAxes = None,
-    k1: AttK1 = None,
-    k2: AttK2 = None,
-    attitude_law: AttLaw = None,
-    kinematics: AttKinematics = None,
-    shadow: AttShadow = None,
-    j: AttJ = None,
-    t_final: TFinal = None,
-    solver: SolverOpt = None,
-    dt: Dt = None,
-    rtol: Rtol = None,
-    atol: Atol = None,
-    sample_period: SamplePeriod = None,
-    t_step: TStep = None,
-    chunk_runs: ChunkRuns = None,
-    scheduler: Scheduler = None,
-    local_cluster: LocalCluster = None,
-    new_store: NewStore = False,
-    trajectories: Trajectories = False,
-) -> None:
-    """Rigid-body attitude under passivity feedback; axes e.g. k1, k2, J; rho1..3, omega1..3."""
-    plant, controller = rigid_body_system(k1, k2, attitude_law, kinematics, shadow, j)
-    _run_sweep("rigid-body", plant, controller, grid=grid, ic_grid=ic_grid, ic_random=ic_random, seed=seed,
-               ic_range=ic_range, metrics=metrics, out=out, plot=plot, chunk_runs=chunk_runs, scheduler=scheduler,
-               local_cluster=local_cluster, new_store=new_store, trajectories=trajectories,
-               common=_common(out, t_final, solver, dt, rtol, atol, sample_period, t_step))
-
-
-_COMMANDS.update({"two-link": sweep_two_link, "scalar-arm": sweep_scalar_arm, "rigid-body": sweep_rigid_body})
+    initial = {o.field for o in edge_options(system) if o.kind == "initial"}
+    own = [(n, a) for n, a in system_annotations(system) if n not in initial]
+    fields = [
+        ("out", OutDir, inspect.Parameter.empty), ("grid", Grid), ("ic_grid", IcGrid), ("ic_random", IcRandom),
+        ("seed", Seed), ("ic_range", IcRange), ("metrics", Metrics), ("plot", PlotAxes), *own,
+        *INTEGRATION_OPTIONS, ("chunk_runs", ChunkRuns), ("scheduler", Scheduler), ("local_cluster", LocalCluster),
+        ("new_store", NewStore, False), ("trajectories", Trajectories, False),
+    ]
+    names = ", ".join(p.name for p in (*system.controller.parameters(), *system.plant.parameters()))
+    doc = f"{system.title()}; axes e.g. {names}; {', '.join(system.plant.state_names)}."
+    return make_command(fields, handler, doc)

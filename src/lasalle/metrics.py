@@ -2,10 +2,11 @@ r"""Figures of merit of a :class:`~lasalle.Trajectory`: one pure function a metr
 
 Every function takes a Trajectory (from :func:`lasalle.simulate` or built by hand) and returns
 one number per run, batch first and never squeezed (``(B,)`` also for ``B = 1``).  The error is
-the distance to the controller's set point:
+the distance to the controller's set point, read from its declaration: the states named by a
+``Param(..., set_point=...)`` (or the controller's constant ``set_points``) minus their
+references, in state order, and ``e`` its Euclidean norm:
 
-* ``PassivityArm``: ``e = |q - q_ref|`` (Euclidean) [rad]; components ``q1 - q_ref1``,
-  ``q2 - q_ref2``;
+* ``PassivityArm``: ``e = |q - q_ref|`` [rad]; components ``q1 - q_ref1``, ``q2 - q_ref2``;
 * ``BacksteppingScalarArm``: ``e = |q - q_ref|`` [rad]; component ``q - q_ref``;
 * ``PassivityAttitude``: ``e = |rho|`` [-] (set point 0); components ``rho1, rho2, rho3``.
 
@@ -32,7 +33,6 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from .controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude, ZeroInput
 from .errors import IncompatibleSystemError, ParameterError, ShapeError
 from .sim import Status, Trajectory
 
@@ -110,7 +110,7 @@ def _settle(t, e, n, fraction, failed):  # pragma: no cover
 
 
 @_kernel
-def _error_norm(x, r):  # pragma: no cover
+def _error_norm(x, r, idx):  # pragma: no cover
     B, T, _ = x.shape
     K = r.shape[1]
     out = np.empty((B, T))
@@ -118,29 +118,29 @@ def _error_norm(x, r):  # pragma: no cover
         for k in range(T):
             s = 0.0
             for j in range(K):
-                dj = x[b, k, j] - r[b, j]
+                dj = x[b, k, idx[j]] - r[b, j]
                 s += dj * dj
             out[b, k] = np.sqrt(s)
     return out
 
 
 @_kernel
-def _overshoot(x, r, n, skip):  # pragma: no cover
+def _overshoot(x, r, n, skip, idx):  # pragma: no cover
     B = x.shape[0]
     K = r.shape[1]
     out = np.zeros((B, K))
     for b in range(B):
         scale = 0.0
         for j in range(K):
-            scale = max(scale, abs(x[b, 0, j] - r[b, j]))
+            scale = max(scale, abs(x[b, 0, idx[j]] - r[b, j]))
         for j in range(K):
-            d0 = x[b, 0, j] - r[b, j]
+            d0 = x[b, 0, idx[j]] - r[b, j]
             if not abs(d0) > skip * scale:
                 continue
             sgn = 1.0 if d0 > 0 else -1.0
             worst = -np.inf
             for k in range(n[b]):
-                v = -sgn * (x[b, k, j] - r[b, j])
+                v = -sgn * (x[b, k, idx[j]] - r[b, j])
                 if v > worst:
                     worst = v
             out[b, j] = max(worst, 0.0) / abs(d0)
@@ -213,46 +213,44 @@ def _chatter(u, n, floor):  # pragma: no cover
 # ---------------------------------------------------------------------------------------------
 # The error and the valid prefix
 # ---------------------------------------------------------------------------------------------
-def _references(traj: Trajectory, k: int) -> NDArray[np.float64]:
-    """Each run's set point ``q_ref``, ``(B, 1, k)`` (or ``(k,)`` when the runs share one).
+def set_point_states(traj: Trajectory) -> tuple[str, ...]:
+    """The states the error is made of (those with a declared set point), in state order.
 
-    With per-run controllers (a gain sweep), each distinct controller object is read once.
+    Raises
+    ------
+    IncompatibleSystemError
+        If the controller declares no set point.
     """
+    names = tuple(traj.controller.set_point_values(traj.plant))
+    if not names:
+        c = type(traj.controller).__name__
+        raise IncompatibleSystemError(
+            f"the {c} controller has no set point, so there is no error to measure; declare one with "
+            "Param(..., set_point=STATE) or set_points = {STATE: value} (or use a set-point controller)"
+        )
+    return names
+
+
+def _setpoints(traj: Trajectory) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Each run's references ``(B, k)`` of the set-point states, and those states' indices ``(k,)``.
+
+    ``set_point_values`` of each run's own controller (``traj.controllers``) where the runs
+    have their own, each distinct object read once; else the shared controller's.
+    """
+    names = set_point_states(traj)
+    idx = np.array([traj.plant.state_names.index(s) for s in names], dtype=np.int64)
+    B = traj.n_runs
     if traj.controllers is None:
-        return np.reshape(np.asarray(traj.controller.q_ref, dtype=np.float64), (k,))
+        row = np.array(list(traj.controller.set_point_values(traj.plant).values()), dtype=np.float64)
+        return np.ascontiguousarray(np.broadcast_to(row, (B, row.size))), idx
     seen: dict[int, NDArray[np.float64]] = {}
     rows = []
-    for c in traj.controllers:
+    for b, c in enumerate(traj.controllers):
         r = seen.get(id(c))
         if r is None:
-            r = seen[id(c)] = np.reshape(np.asarray(c.q_ref, dtype=np.float64), (k,))
+            r = seen[id(c)] = np.array(list(c.set_point_values(traj.plant_of(b)).values()), dtype=np.float64)
         rows.append(r)
-    return np.stack(rows)[:, None, :]
-
-
-def _setpoints(traj: Trajectory) -> NDArray[np.float64]:
-    """Each run's reference of the coordinates that have one, ``(B, k)``: the first ``k`` states.
-
-    ``q_ref`` of each run's own controller (``traj.controllers``) where the runs have their
-    own, else the shared controller's; 0 for the attitude parameters.
-    """
-    c = traj.controller
-    B = traj.n_runs
-    if isinstance(c, PassivityArm):
-        return np.ascontiguousarray(np.broadcast_to(_references(traj, 2), (B, 1, 2))[:, 0, :])
-    if isinstance(c, BacksteppingScalarArm):
-        return np.ascontiguousarray(np.broadcast_to(_references(traj, 1), (B, 1, 1))[:, 0, :])
-    if isinstance(c, PassivityAttitude):
-        return np.zeros((B, 3))
-    if isinstance(c, ZeroInput):
-        raise IncompatibleSystemError(
-            "the ZeroInput controller has no set point, so there is no error to measure; "
-            "use a set-point controller (PassivityArm, BacksteppingScalarArm, PassivityAttitude)"
-        )
-    raise IncompatibleSystemError(
-        f"no set point known for controller {type(c).__name__}; the metrics know PassivityArm, "
-        "BacksteppingScalarArm and PassivityAttitude"
-    )
+    return np.ascontiguousarray(np.stack(rows)), idx
 
 
 def _prefix(ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -313,12 +311,20 @@ class _Prepared:
         return n
 
     @cached_property
-    def r(self) -> NDArray[np.float64]:
+    def _refs(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         return _setpoints(self.traj)
 
     @cached_property
+    def r(self) -> NDArray[np.float64]:
+        return self._refs[0]
+
+    @cached_property
+    def idx(self) -> NDArray[np.int64]:
+        return self._refs[1]
+
+    @cached_property
     def e(self) -> NDArray[np.float64]:
-        return _error_norm(self.x, self.r)
+        return _error_norm(self.x, self.r, self.idx)
 
 
 def error_signal(traj: Trajectory) -> NDArray[np.float64]:
@@ -332,13 +338,14 @@ def error_signal(traj: Trajectory) -> NDArray[np.float64]:
     Returns
     -------
     (B, T) array
-        ``|q - q_ref|`` [rad] for the two-link arm (Euclidean) and the scalar arm, ``|rho|`` [-]
-        for the rigid body; NaN in the rows after a run stopped.
+        The Euclidean norm of the set-point states minus their references (``|q - q_ref|``
+        [rad] for the two-link arm and the scalar arm, ``|rho|`` [-] for the rigid body); NaN in
+        the rows after a run stopped.
 
     Raises
     ------
     IncompatibleSystemError
-        For :class:`~lasalle.ZeroInput` (no set point) or a controller lasalle does not know.
+        For a controller without a set point (:class:`~lasalle.ZeroInput`).
     """
     return _Prepared(traj).e
 
@@ -423,7 +430,7 @@ def overshoot_components(traj: Trajectory) -> NDArray[np.float64]:
 
 
 def _overshoot_components(p: _Prepared) -> NDArray[np.float64]:
-    return _overshoot(p.x, p.r, p.n, OVERSHOOT_SKIP)
+    return _overshoot(p.x, p.r, p.n, OVERSHOOT_SKIP, p.idx)
 
 
 def overshoot(traj: Trajectory) -> NDArray[np.float64]:

@@ -1,10 +1,11 @@
-"""Controllers of the course report; each carries its Lyapunov / storage function."""
+"""The controllers of the course report, each carrying its Lyapunov / storage function
+(declared in :mod:`lasalle.systems`)."""
 
-from ._base import Controller as Controller
-from ._base import Plant as Plant
-from .backstepping import BacksteppingLaw as BacksteppingLaw
-from .backstepping import BacksteppingScalarArm as BacksteppingScalarArm
-from .passivity import AttitudeLaw as AttitudeLaw
-from .passivity import PassivityArm as PassivityArm
-from .passivity import PassivityAttitude as PassivityAttitude
-from .open_loop import ZeroInput as ZeroInput
+from ..declare import Controller as Controller
+from ..declare import Plant as Plant
+from ..systems.rigid_body import AttitudeLaw as AttitudeLaw
+from ..systems.rigid_body import PassivityAttitude as PassivityAttitude
+from ..systems.scalar_arm import BacksteppingLaw as BacksteppingLaw
+from ..systems.scalar_arm import BacksteppingScalarArm as BacksteppingScalarArm
+from ..systems.two_link import PassivityArm as PassivityArm
+from ..systems.zero_input import ZeroInput as ZeroInput

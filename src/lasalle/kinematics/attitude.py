@@ -30,13 +30,18 @@ from typing import ClassVar, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._formula import formula, pure
+import collections
+
+from .._formula import pure
 from ..errors import ShapeError
 
 REPORT, GIBBS, MRP_CODE = 0, 1, 2
 
+#: What a rigid body's formulas read of its parameter set: ``p.kinematics.code`` (0 report, 1
+#: Gibbs, 2 MRP) and ``p.kinematics.shadow`` (1.0: switch to the MRP shadow set at |s| = 1).
+AttitudeCode = collections.namedtuple("AttitudeCode", ["code", "shadow"])
 
-@formula
+
 def coefficients(code, s2):
     """``(alpha, beta, gamma)`` of ``H`` for parameter set ``code`` at ``s2 = rho^T rho``."""
     if code == REPORT:
@@ -46,7 +51,6 @@ def coefficients(code, s2):
     return 0.25 * (1.0 - s2), 0.5, 0.5
 
 
-@formula
 def rho_dot(code, r1, r2, r3, w1, w2, w3):
     """``H(rho) omega`` component-wise: ``alpha w + beta rho x w + gamma rho (rho . w)``."""
     s2 = r1 * r1 + r2 * r2 + r3 * r3
@@ -59,7 +63,6 @@ def rho_dot(code, r1, r2, r3, w1, w2, w3):
     )
 
 
-@formula
 def h_transpose_times(code, r1, r2, r3, v1, v2, v3):
     """``H(rho)^T v`` component-wise (``[rho]x^T = -[rho]x``)."""
     s2 = r1 * r1 + r2 * r2 + r3 * r3
@@ -214,3 +217,8 @@ class MRP:
 
 #: The parameter sets by the names used at the CLI and web edge.
 KINEMATICS = MappingProxyType({"report": ReportRodrigues, "gibbs": Gibbs, "mrp": MRP})
+
+
+def attitude_code(kinematics: AttitudeParameters) -> AttitudeCode:
+    """The numbers a rigid body's formulas read of its parameter set (see :data:`AttitudeCode`)."""
+    return AttitudeCode(float(kinematics.code), 1.0 if getattr(kinematics, "shadow", False) else 0.0)

@@ -15,7 +15,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import metrics
-from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude
 from ..errors import IncompatibleSystemError, ParameterError
 from ..sim import Status, Trajectory
 
@@ -66,21 +65,45 @@ class ErrorMeasure:
 
 
 def error_measure(traj: Trajectory) -> ErrorMeasure:
-    """Names and units of :func:`tracking_error` and of the input for ``traj``'s controller.
+    """Names and units of :func:`tracking_error` and of the input for ``traj``'s controller,
+    from its declaration: ``|q - q_ref|`` over the set-point states, ``|u|`` over the inputs.
 
     Raises
     ------
     IncompatibleSystemError
-        If the controller is not one of lasalle's.
+        If the controller declares no set point.
     """
-    c = traj.controller
-    if isinstance(c, PassivityArm):
-        return ErrorMeasure(symbol="|q - q_ref|", unit="rad", input_symbol="|u|", input_unit="N m")
-    if isinstance(c, BacksteppingScalarArm):
-        return ErrorMeasure(symbol="|q - q_ref|", unit="rad", input_symbol="|tau|", input_unit="N m/s")
-    if isinstance(c, PassivityAttitude):
-        return ErrorMeasure(symbol="|rho|", unit="-", input_symbol="|u|", input_unit="N m")
-    raise IncompatibleSystemError(f"no error measure for controller {type(c).__name__}")
+    plant, ctrl = traj.plant, traj.controller
+    states = metrics.set_point_states(traj)
+    refs = {p.name: p.set_point for p in type(ctrl).parameters() if p.set_point}
+    groups = dict(plant.state_groups())
+    error = _norm_text(states, groups, {s: name for name, sp in refs.items() for s in sp})
+    inputs = plant.input_names
+    return ErrorMeasure(symbol=error, unit=_common_unit([plant.state_units[plant.state_names.index(s)] for s in states]),
+                        input_symbol=f"|{_group_symbol(inputs, 'u')}|",
+                        input_unit=_common_unit(list(plant.input_units)))
+
+
+def _group_symbol(names: tuple[str, ...], fallback: str) -> str:
+    """``q`` for ``(q1, q2)``: the common stem of numbered names, else the one name."""
+    if len(names) == 1:
+        return names[0]
+    stems = {n.rstrip("0123456789") for n in names}
+    return stems.pop() if len(stems) == 1 and stems != {""} else fallback
+
+
+def _norm_text(states: tuple[str, ...], groups: dict[str, tuple[str, ...]], ref_of: dict[str, str]) -> str:
+    """``|q - q_ref|``, ``|rho|`` (reference 0), ``|theta - theta_ref|``."""
+    sym = _group_symbol(states, "x")
+    refs = {ref_of.get(s) for s in states}
+    if refs == {None}:
+        return f"|{sym}|"
+    ref = refs.pop() if len(refs) == 1 else f"{sym}_ref"
+    return f"|{sym} - {ref}|"
+
+
+def _common_unit(units: list[str]) -> str:
+    return units[0] if units and all(u == units[0] for u in units) else "mixed"
 
 
 def tracking_error(traj: Trajectory) -> NDArray[np.float64]:

@@ -2,9 +2,9 @@
 
 ``integrate_one`` advances one closed-loop run with its own parameters and, for adaptive
 tableaus, its own step sequence.  The method is data (``c, A, b, b_err, dense``: see
-:mod:`lasalle.sim.tableaus`).  The system arrives as six functions of
-:mod:`lasalle.sim._systems` (control, plant, storage, event, switch, supply) passed as
-arguments, and the tuple lengths as literals, from the entry points ``run_<system>``: each
+:mod:`lasalle.sim.tableaus`).  The system arrives as six functions generated from its
+declaration by :mod:`lasalle.sim.glue` (control, plant, storage, event, switch, supply) passed
+as arguments, and the tuple lengths as literals, from the generated entry point ``run``: each
 system is compiled to its own machine code in which states and parameters are tuples held in
 registers, the closed-loop right-hand side is inlined, and nothing is allocated or
 reference-counted inside the step loop.  The entry points release the GIL, so
@@ -17,8 +17,13 @@ import numpy as np
 from numba import literally, njit
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from .._formula import INLINE_OPTIONS, JIT_OPTIONS
-from . import _systems as S
+from .._formula import FORMULA_OPTIONS
+
+# Not cached on their own: a kernel function's cache index would list every system's glue
+# functions in its signatures (and Numba re-pickles the whole index on each save).  The
+# generated entry point of each system is cached, with this code linked in (sim/glue.py).
+JIT_OPTIONS = dict(error_model="numpy", nogil=True)
+INLINE_OPTIONS = FORMULA_OPTIONS
 
 OK, DIVERGED, STEP_SIZE_TOO_SMALL, MAX_STEPS = 0, 1, 2, 3
 
@@ -126,8 +131,8 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
                   method, settings, out_x, out_u, out_V, monitored):
     """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected).
 
-    ``control, plant, storage, event, switch, supply`` are the system's functions from
-    ``_systems``; ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
+    ``control, plant, storage, event, switch, supply`` are the system's generated functions
+    (:mod:`lasalle.sim.glue`); ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
     ``method = (c, A, b, b_err, dense)``; ``settings = (adaptive, has_dense, error_order, dt,
     rtol, atol, first_step, max_step, max_steps, Ts, bound)``.
 
@@ -416,82 +421,3 @@ def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo,
         t_end[i] = te
         n_steps[i] = ns
         n_rejected[i] = nr
-
-
-# One entry point per system: its six functions, then the literals (n states, m inputs, plant
-# parameters, controller parameters), which tests/test_sim_kernel.py checks against
-# ENTRY_SHAPES, the plants and the controllers.  Literals, not module constants: only
-# literals reach the callee as compile-time constants.
-@njit(**JIT_OPTIONS)
-def run_two_link(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
-    """``_run_range`` for TwoLinkArm under PassivityArm."""
-    _run_range(
-        S.two_link_control, S.two_link_plant, S.two_link_storage, S.no_event, S.no_switch, S.two_link_supply,
-        4, 2, 9, 7, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
-    )
-
-
-@njit(**JIT_OPTIONS)
-def run_scalar_arm(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
-    """``_run_range`` for ScalarArm under BacksteppingScalarArm."""
-    _run_range(
-        S.scalar_arm_control, S.scalar_arm_plant, S.scalar_arm_storage, S.no_event, S.no_switch, S.no_supply,
-        3, 1, 2, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
-    )
-
-
-@njit(**JIT_OPTIONS)
-def run_rigid_body(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
-    """``_run_range`` for RigidBody under PassivityAttitude."""
-    _run_range(
-        S.rigid_body_control, S.rigid_body_plant, S.rigid_body_storage, S.rigid_body_event, S.rigid_body_switch,
-        S.rigid_body_supply,
-        6, 3, 20, 3, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
-    )
-
-
-@njit(**JIT_OPTIONS)
-def run_two_link_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
-    """``_run_range`` for TwoLinkArm under ZeroInput."""
-    _run_range(
-        S.zero_two, S.two_link_plant, S.two_link_energy, S.no_event, S.no_switch, S.two_link_free_supply,
-        4, 2, 9, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
-    )
-
-
-@njit(**JIT_OPTIONS)
-def run_scalar_arm_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
-    """``_run_range`` for ScalarArm under ZeroInput."""
-    _run_range(
-        S.zero_one, S.scalar_arm_plant, S.scalar_arm_energy, S.no_event, S.no_switch, S.scalar_arm_free_supply,
-        3, 1, 2, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
-    )
-
-
-@njit(**JIT_OPTIONS)
-def run_rigid_body_free(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
-    """``_run_range`` for RigidBody under ZeroInput."""
-    _run_range(
-        S.zero_three, S.rigid_body_plant, S.rigid_body_energy, S.rigid_body_event, S.rigid_body_switch,
-        S.rigid_body_free_supply,
-        6, 3, 20, 1, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored,
-    )
-
-
-ENTRY_POINTS = {
-    S.TWO_LINK: run_two_link,
-    S.SCALAR_ARM: run_scalar_arm,
-    S.RIGID_BODY: run_rigid_body,
-    S.TWO_LINK_FREE: run_two_link_free,
-    S.SCALAR_ARM_FREE: run_scalar_arm_free,
-    S.RIGID_BODY_FREE: run_rigid_body_free,
-}
-#: (n states, m inputs, plant parameters, controller parameters) behind each entry point.
-ENTRY_SHAPES = {
-    S.TWO_LINK: (4, 2, 9, 7),
-    S.SCALAR_ARM: (3, 1, 2, 3),
-    S.RIGID_BODY: (6, 3, 20, 3),
-    S.TWO_LINK_FREE: (4, 2, 9, 1),
-    S.SCALAR_ARM_FREE: (3, 1, 2, 1),
-    S.RIGID_BODY_FREE: (6, 3, 20, 1),
-}

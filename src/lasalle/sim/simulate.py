@@ -10,51 +10,35 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._formula import discard_stale_cache
 from .._validate import finite_scalar
-from ..controllers import BacksteppingScalarArm, PassivityArm, PassivityAttitude, ZeroInput
-from ..controllers._base import check_plant
+from ..declare import Controller, Plant
 from ..errors import IncompatibleSystemError, ParameterError, ShapeError
-from ..plants import RigidBody, ScalarArm, TwoLinkArm
-from . import _systems as S
 from .solvers import RK4, Dopri5, Euler, Solver
 from .trajectory import Monitor, Trajectory
-
-#: Systems with a storage function and supply rate for the passivity monitor (the
-#: backstepping design makes no passivity claim).
-PASSIVITY_CLAIMS = frozenset(
-    {S.TWO_LINK, S.RIGID_BODY, S.TWO_LINK_FREE, S.SCALAR_ARM_FREE, S.RIGID_BODY_FREE}
-)
 
 #: Number of output points of an adaptive run when ``t_eval`` is not given.
 DEFAULT_OUTPUT_POINTS = 1001
 
-#: Compiled closed loops by (controller type, plant type).
-_SYSTEMS = {
-    (PassivityArm, TwoLinkArm): S.TWO_LINK,
-    (BacksteppingScalarArm, ScalarArm): S.SCALAR_ARM,
-    (PassivityAttitude, RigidBody): S.RIGID_BODY,
-    (ZeroInput, TwoLinkArm): S.TWO_LINK_FREE,
-    (ZeroInput, ScalarArm): S.SCALAR_ARM_FREE,
-    (ZeroInput, RigidBody): S.RIGID_BODY_FREE,
-}
 
-
-def system_code(plant: Any, controller: Any) -> int:
-    """Integer code of a supported (plant, controller) pair.
+def check_system(plant: Any, controller: Any) -> None:
+    """Raise unless ``plant`` and ``controller`` are declarations that belong together.
 
     Raises
     ------
     IncompatibleSystemError
-        If the controller is not one of lasalle's or is paired with the wrong plant.
+        Naming what was given.
     """
-    if type(controller) not in {c for c, _ in _SYSTEMS}:
-        names = ", ".join(sorted({c.__name__ for c, _ in _SYSTEMS}))
+    if not isinstance(plant, Plant):
         raise IncompatibleSystemError(
-            f"simulate runs the compiled closed loops of {names}; got controller {type(controller).__name__}"
+            f"plant must be a declared lasalle.Plant (an instance of a Plant subclass, e.g. TwoLinkArm()); "
+            f"got {type(plant).__name__}"
         )
-    check_plant(controller, plant)
-    return _SYSTEMS[(type(controller), type(plant))]
+    if not isinstance(controller, Controller):
+        raise IncompatibleSystemError(
+            f"controller must be a declared lasalle.Controller (an instance of a Controller subclass, e.g. "
+            f"PassivityArm()); got {type(controller).__name__}"
+        )
+    controller.check_plant(plant)
 
 
 def default_t_eval(t_final: float, solver: Solver) -> NDArray[np.float64]:
@@ -63,7 +47,7 @@ def default_t_eval(t_final: float, solver: Solver) -> NDArray[np.float64]:
     Fixed-step solvers report every step (``k dt`` and ``t_final``); adaptive ones report
     :data:`DEFAULT_OUTPUT_POINTS` evenly spaced points.
     """
-    if isinstance(solver, (Euler, RK4)):
+    if not solver.tableau.adaptive:
         n = int(math.floor(t_final / solver.dt * (1 + 1e-12)))
         grid = np.arange(n + 1) * solver.dt
         if t_final - grid[-1] > 1e-9 * solver.dt:
@@ -137,7 +121,7 @@ def simulate(
     controllers = _per_run("controller", controller)
     plant0 = plant if plants is None else plants[0]
     controller0 = controller if controllers is None else controllers[0]
-    sys = system_code(plant0, controller0)
+    check_system(plant0, controller0)
     x0 = check_initial_states(x0, plant0.n_states)
     B = x0.shape[0]
     # Writable C-ordered copies for every B: a read-only view (what broadcasting gives for
@@ -146,7 +130,7 @@ def simulate(
     PC = _param_rows("controller", controller0, controllers, B)
     if not isinstance(monitor, bool):
         raise ParameterError(f"monitor must be True or False; got {monitor!r}")
-    return _run(sys, plant0, controller0, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
+    return _run(plant0, controller0, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
                 monitor, plants, controllers)
 
 
@@ -172,7 +156,7 @@ def _param_rows(name: str, first: Any, objs: tuple[Any, ...] | None, B: int) -> 
     references to a few gain settings pays for the settings, not for the runs.
     """
     if objs is None:
-        return np.repeat(first.params()[None, :], B, axis=0)
+        return np.repeat(_row(first)[None, :], B, axis=0)
     if len(objs) != B:
         raise ShapeError(f"{name} sequence must hold one object per run, B = {B} (the rows of x0); got {len(objs)}")
     index: dict[int, int] = {}
@@ -182,9 +166,15 @@ def _param_rows(name: str, first: Any, objs: tuple[Any, ...] | None, B: int) -> 
         k = index.get(id(o))
         if k is None:
             k = index[id(o)] = len(rows)
-            rows.append(o.params())
+            rows.append(_row(o))
         which[b] = k
     return np.ascontiguousarray(np.stack(rows)[which])
+
+
+def _row(obj: Any) -> NDArray[np.float64]:
+    """``obj.params()``, or one 0 for an object without parameters (the kernel reads a tuple of >= 1)."""
+    p = obj.params()
+    return p if p.size else np.zeros(1)
 
 
 def check_initial_states(x0: ArrayLike, n: int) -> NDArray[np.float64]:
@@ -226,10 +216,11 @@ def _in_threads(work, B: int, threads: int | None = None) -> None:
             f.result()
 
 
-def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
+def _run(plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
          monitor=False, plants=None, controllers=None) -> Trajectory:
-    from . import _kernel as kern
+    from .glue import glue_for
 
+    glue = glue_for(type(plant), type(controller))
     t_final = finite_scalar("t_final", t_final, positive=True)
     solver = Dopri5() if solver is None else solver
     if not isinstance(solver, (Euler, RK4, Dopri5)):
@@ -293,20 +284,18 @@ def _run(sys, plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_per
     out_S = np.full((B, T), np.nan) if monitor else None
     mon = np.full((B, 5), np.nan) if monitor else None
     monitored = (out_S, mon) if monitor else None
-    discard_stale_cache(kern.ENTRY_POINTS.values())
-    entry = kern.ENTRY_POINTS[sys]
+    entry = glue.run
     _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs, monitored), B)
     return Trajectory(
         t=te, x=out_x, u=out_u, V=out_V, status=status, t_end=t_end, n_steps=n_steps,
         n_rejected=n_rej, plant=plant, controller=controller, solver=solver,
         sample_period=None if sample_period is None else Ts,
-        monitor=_monitor(sys, mon, out_S) if monitor else None,
+        monitor=_monitor(glue.has_supply, mon, out_S) if monitor else None,
         plants=plants, controllers=controllers,
     )
 
 
-def _monitor(sys: int, mon: NDArray[np.float64], out_S: NDArray[np.float64]) -> Monitor:
-    claims = sys in PASSIVITY_CLAIMS
+def _monitor(claims: bool, mon: NDArray[np.float64], out_S: NDArray[np.float64]) -> Monitor:
     return Monitor(
         V_rises=mon[:, 2].astype(np.int64),
         V_rise_excess=mon[:, 0],

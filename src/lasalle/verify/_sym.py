@@ -20,20 +20,10 @@ import sympy as sp
 from numba.core.registry import CPUDispatcher
 
 from .._formula import pure
+from ..declare.formulas import sympy_namespace
 
-#: The namespace bound to ``np`` in a symbolic formula.
-SYMPY = types.SimpleNamespace(
-    cos=sp.cos,
-    sin=sp.sin,
-    tan=sp.tan,
-    tanh=sp.tanh,
-    exp=sp.exp,
-    log=sp.log,
-    log1p=lambda x: sp.log(1 + x),
-    sqrt=sp.sqrt,
-    abs=sp.Abs,
-    pi=sp.pi,
-)
+#: The namespace bound to ``np`` in a symbolic formula (:func:`lasalle.declare.formulas.sympy_namespace`).
+SYMPY = sympy_namespace()
 
 
 def exact(value: Any) -> sp.Rational:

@@ -292,7 +292,7 @@ class Certificate:
     Attributes
     ----------
     system : str
-        ``"two-link"``, ``"scalar-arm"`` or ``"rigid-body"``.
+        The system's name (its controller's ``name``, e.g. ``"two-link"``).
     verdict : Verdict
     states : tuple of sympy.Symbol
         The state symbols, in the simulator's order.

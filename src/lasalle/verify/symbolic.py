@@ -40,10 +40,10 @@ def verify(
     Parameters
     ----------
     plant, controller
-        ``TwoLinkArm`` with ``PassivityArm``, ``ScalarArm`` with ``BacksteppingScalarArm``, or
-        ``RigidBody`` with ``PassivityAttitude``.
+        A declared plant and a controller designed for it (``Pendulum()`` with
+        ``PendulumPassivity()``, ``TwoLinkArm()`` with ``PassivityArm()`` ...).
     control : formula, optional
-        A law replacing the controller's (same signature as its law formula, see
+        A law replacing the controller's, ``control(p, c, x) -> (u1, ...)`` (see
         :func:`lasalle.verify.systems.closed_loop`): e.g. a perturbed law for a mutation test.
     box : Box or mapping, optional
         Where to search, in the simulator's state order; a mapping ``{"dq": (-5, 5)}``
@@ -60,7 +60,7 @@ def verify(
     Raises
     ------
     IncompatibleSystemError
-        If the pair is not one of the three designs.
+        If the objects are not declarations or do not belong together.
     ParameterError
         If ``box`` names a state the plant does not have or has bad bounds, or an option is
         of the wrong type.
