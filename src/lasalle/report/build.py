@@ -273,11 +273,10 @@ def _remove_previous(out: Path) -> None:
 
 
 def _write_atomic(path: Path, data: bytes) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-    return path
+    """Replace ``path`` by ``data``: whole or not at all (see :mod:`lasalle._atomic`)."""
+    from .._atomic import write_bytes_atomic
+
+    return write_bytes_atomic(path, data)
 
 
 def _csv_bytes(columns: Mapping[str, Any]) -> bytes:

@@ -14,7 +14,6 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -24,9 +23,8 @@ from .. import __version__
 from .._formula import source_digest
 from .._validate import finite_scalar
 from ..errors import LasalleError, ParameterError
-from ..plants import RigidBody, ScalarArm, TwoLinkArm
 from ..sim import Status, simulate
-from ..sim.simulate import default_t_eval, system_code
+from ..sim.simulate import check_system, default_t_eval
 from ..sim.solvers import Dopri5, Solver
 from .chunk import ChunkTask, RunSettings
 from .execute import Execution, InProcess, open_executor
@@ -47,8 +45,11 @@ from .store import SweepStore, Variable
 #: Default most runs per chunk: about 55 MB of two-link trajectories at 1001 output points.
 DEFAULT_CHUNK_RUNS = 1000
 
-#: System names (as on the command line) by plant class.
-SYSTEM_NAMES = MappingProxyType({TwoLinkArm: "two-link", ScalarArm: "scalar-arm", RigidBody: "rigid-body"})
+
+
+def system_name(plant: Any, controller: Any) -> str:
+    """The system's name as on the command line (its controller's ``name``), else the classes'."""
+    return type(controller).name or f"{type(plant).__name__} under {type(controller).__name__}"
 
 #: ``status`` codes in the store, as :class:`lasalle.Status`.
 STATUS_MEANINGS = " ".join(s.name.lower() for s in Status)
@@ -249,11 +250,11 @@ class _Sweep:
             "gain_axes": {a.name: a.values.tolist() for a in self.gains},
             "initial_conditions": _ics_description(self.ics),
             "metrics": [m.value for m in self.metrics],
-            "simulate": {
-                "t_final": s.t_final, "solver": canonical(s.solver), "t_eval": s.t_eval.tolist(),
-                "sample_period": s.sample_period, "divergence_bound": s.divergence_bound,
-                "trajectories": s.trajectories,
-            },
+            # the settings one by one, under the names of sweep()'s arguments, so that a refused
+            # resume names the one that changed ("t_final changed"), not their group
+            "t_final": s.t_final, "solver": canonical(s.solver), "t_eval": s.t_eval.tolist(),
+            "sample_period": s.sample_period, "divergence_bound": s.divergence_bound,
+            "trajectories": s.trajectories,
             "chunk_shape": list(self.plan.chunk_shape),
             "code": {"lasalle": __version__, "source_digest": _code_digest()},
         }
@@ -320,8 +321,8 @@ class _Sweep:
         s = self.settings
         swept = {(t.owner, t.field) for t in self.targets}
         return {
-            "title": f"lasalle sweep of {SYSTEM_NAMES.get(type(self.plant), type(self.plant).__name__)}",
-            "system": SYSTEM_NAMES.get(type(self.plant), type(self.plant).__name__),
+            "title": f"lasalle sweep of {system_name(self.plant, self.controller)}",
+            "system": system_name(self.plant, self.controller),
             "plant": json.dumps(canonical(self.plant)),
             "controller": json.dumps(canonical(self.controller)),
             "swept_fields": sorted(f"{o}.{f}" for o, f in swept),
@@ -374,7 +375,7 @@ def prepare(
     ParameterError, ShapeError, IncompatibleSystemError
         As :func:`sweep`.
     """
-    system_code(plant, controller)
+    check_system(plant, controller, "sweep")
     grid = tuple(grid)
     if not all(isinstance(a, Axis) for a in grid):
         raise ParameterError(f"grid must be a sequence of Axis; got {[type(a).__name__ for a in grid]}")
@@ -445,6 +446,7 @@ def sweep(
     execution: Execution | None = None,
     new_store: bool = False,
     progress: Callable[[int, int, str], None] | None = None,
+    on_chunk: Callable[[int, int], None] | None = None,
 ) -> SweepResult:
     """Run ``plant`` under ``controller`` over a gain grid times a set of initial conditions.
 
@@ -483,6 +485,9 @@ def sweep(
     progress : callable(done, total, unit), optional
         Called with ``unit = "runs"`` once the store is open and after every stored chunk, and
         with ``unit = "gain points"`` after every certificate.
+    on_chunk : callable(done, total), optional
+        Called with the chunks stored (resumed ones included) and the chunk count, once the
+        store is open and after every stored chunk (just before ``progress``).
 
     Returns
     -------
@@ -494,6 +499,8 @@ def sweep(
         For bad axes, initial conditions, metrics or simulate options (before anything runs).
     SweepMismatchError
         If ``out`` holds a different sweep (other grid, settings or code version).
+    SweepLockedError
+        If another process is writing ``out`` (a store has one writer); the message names it.
     SweepInterrupted
         On Ctrl-C: the finished chunks are stored; call again to resume.
     """
@@ -504,40 +511,51 @@ def sweep(
     execution = InProcess() if execution is None else execution
     identity = sw.identity()
     path = Path(out)
-    store = SweepStore.open_or_create(path, identity, sw.variables(), sw.attrs(identity), new_store=new_store)
+    variables = sw.variables()
+    chunked = [v.name for v in variables if v.data is None and v.name != Metric.CERTIFICATE.value]
     plan = sw.plan
-    done = store.done() & set(range(plan.n_chunks))
-    todo = [c for c in range(plan.n_chunks) if c not in done]
-    resumed = len(done)
-    runs_done = sum(math.prod(plan.region_shape(c)) for c in done)
-    if progress is not None:
-        progress(runs_done, plan.n_runs, "runs")
     blocks = plan.blocks
-    computed = runs_computed = 0
+    computed = runs_computed = resumed = 0
     try:
-        with _deferred_interrupt() as stop_requested, open_executor(execution) as ex:
-            _stop_if(stop_requested)
-            for chunk, values in ex.run_chunks((sw.task(c) for c in todo), sw.settings, sw.metrics,
-                                               key=identity["digest"]):
-                store.write_chunk(chunk, np.unravel_index(chunk, blocks), plan.region(chunk), values)
-                computed += 1
-                runs = math.prod(plan.region_shape(chunk))
-                runs_done += runs
-                runs_computed += runs
-                if progress is not None:
-                    progress(runs_done, plan.n_runs, "runs")
+        # locked for the whole run (one writer); a new store is made at the first chunk, so that a
+        # sweep failing before it leaves none; resume trusts only the chunks its files confirm
+        with SweepStore.open(path, identity, variables, sw.attrs(identity), chunked=chunked,
+                             new_store=new_store) as store, _deferred_interrupt() as stop_requested:
+            done = store.done() & set(range(plan.n_chunks))
+            todo = [c for c in range(plan.n_chunks) if c not in done]
+            resumed = len(done)
+            runs_done = sum(math.prod(plan.region_shape(c)) for c in done)
+            if on_chunk is not None:
+                on_chunk(resumed, plan.n_chunks)
+            if progress is not None:
+                progress(runs_done, plan.n_runs, "runs")
+            with open_executor(execution) as ex:
+                store.prepare()
                 _stop_if(stop_requested)
-            if Metric.CERTIFICATE in sw.metrics and not store.whole_done("certificate"):
-                n = math.prod(sw.gain_shape)
-
-                def report(k: int) -> None:
+                for chunk, values in ex.run_chunks((sw.task(c) for c in todo), sw.settings, sw.metrics,
+                                                   key=identity["digest"]):
+                    store.write_chunk(chunk, np.unravel_index(chunk, blocks), plan.region(chunk), values)
+                    computed += 1
+                    runs = math.prod(plan.region_shape(chunk))
+                    runs_done += runs
+                    runs_computed += runs
+                    if on_chunk is not None:
+                        on_chunk(resumed + computed, plan.n_chunks)
                     if progress is not None:
-                        progress(k, n, "gain points")
+                        progress(runs_done, plan.n_runs, "runs")
                     _stop_if(stop_requested)
+                if Metric.CERTIFICATE in sw.metrics and not store.whole_done(Metric.CERTIFICATE.value):
+                    n = math.prod(sw.gain_shape)
 
-                codes = ex.map(certificate_code, [sw.gain_objects(i) for i in range(n)], report)
-                store.write_whole("certificate", np.array(codes, dtype=np.int8).reshape(sw.gain_shape))
+                    def report(k: int) -> None:
+                        if progress is not None:
+                            progress(k, n, "gain points")
+                        _stop_if(stop_requested)
+
+                    codes = ex.map(certificate_code, [sw.gain_objects(i) for i in range(n)], report)
+                    store.write_whole(Metric.CERTIFICATE.value,
+                                      np.array(codes, dtype=np.int8).reshape(sw.gain_shape))
+            store.finish()
     except KeyboardInterrupt:
         raise SweepInterrupted(path, resumed + computed, plan.n_chunks) from None
-    store.finish({"complete": True}, [v.name for v in sw.variables() if v.dtype.startswith("i") and v.data is None])
     return SweepResult(path, plan.n_runs, plan.n_chunks, computed, resumed, runs_computed, time.perf_counter() - t0)

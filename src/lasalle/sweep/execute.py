@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import socket
+import urllib.parse
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -159,6 +161,29 @@ class _Dask:
                 f.cancel()
 
 
+def _probe(address: str, timeout: float) -> None:
+    """Open and close one TCP connection to a ``tcp://`` or ``tls://`` scheduler address, so that
+    a refused connection (nothing listens there) is reported at once instead of being retried
+    until the timeout; other schemes are left to ``distributed``.
+
+    Raises
+    ------
+    OSError
+        If the connection is refused, or cannot be made within ``timeout`` seconds.
+    """
+    parts = urllib.parse.urlsplit(address)
+    if parts.scheme not in ("tcp", "tls") or parts.hostname is None:
+        return
+    try:
+        port = parts.port
+    except ValueError:
+        return  # not a number: distributed says so
+    if port is None:
+        return
+    with socket.create_connection((parts.hostname, port), timeout=timeout):
+        pass
+
+
 @contextlib.contextmanager
 def open_executor(execution: Execution) -> Iterator[_Local | _Dask]:
     """The executor of ``execution``, connected (and, for a local cluster, started) for the sweep.
@@ -172,10 +197,14 @@ def open_executor(execution: Execution) -> Iterator[_Local | _Dask]:
         yield _Local()
         return
     if isinstance(execution, DaskCluster):
+        import dask
         from distributed import Client
 
         try:
-            client = Client(execution.address, timeout=execution.timeout)
+            _probe(execution.address, execution.timeout)
+            # distributed retries a refused connection until its connect timeout (30 s by default)
+            with dask.config.set({"distributed.comm.timeouts.connect": f"{execution.timeout}s"}):
+                client = Client(execution.address, timeout=execution.timeout)
         except (OSError, TimeoutError) as e:
             raise ParameterError(
                 f"cannot reach the Dask scheduler at {execution.address} ({type(e).__name__}: {e}); "
