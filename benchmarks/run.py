@@ -8,6 +8,10 @@ of 10-s two-link closed-loop runs at rtol 1e-6 (atol 1e-9, outputs every 1 s) fo
   right-hand side (the fastest plain-Python baseline),
 * python-control's ``input_output_response`` on an ``nlsys`` (if ``control`` is installed),
 
+* the previous release's kernel (lasalle 0.1, before systems became declarations: its
+  hand-written glue), imported beside this one from git history (``benchmarks/previous.py``),
+  interleaved with the current kernel in rounds: the ratio must stay >= 0.97 (issue 10),
+
 their ratios, the agreement of the final states, and the time to a first result in a fresh
 process with a cold and with a warm Numba cache.  Targets (issue 2): >= 12 000 runs/s, >= 200x
 the solve_ivp loop, first result < 3 s warm and < 10 s cold.
@@ -109,10 +113,35 @@ _FIRST_RESULT = (
 )
 
 
+def against_previous(x0: np.ndarray, rounds: int = 5) -> tuple[float, float, float] | None:
+    """Runs/s of the current kernel and of the previous release's, interleaved in ``rounds``
+    (best of each), and the largest difference of their final states; None without git history."""
+    sys.path.insert(0, os.path.dirname(__file__))
+    import previous
+
+    try:
+        P = previous.load()
+    except RuntimeError as e:
+        print(f"previous-release kernel: skipped ({e})")
+        return None
+    pairs = ((L, L.TwoLinkArm(), L.PassivityArm()), (P, P.TwoLinkArm(), P.PassivityArm()))
+    for lib, arm, ctrl in pairs:  # compile both before timing
+        lib.simulate(arm, ctrl, x0[:8], T_FINAL, t_eval=T_EVAL)
+    best = [math.inf, math.inf]
+    finals = [None, None]
+    for _ in range(rounds):
+        for k, (lib, arm, ctrl) in enumerate(pairs):
+            t0 = time.perf_counter()
+            tr = lib.simulate(arm, ctrl, x0, T_FINAL, solver=lib.Dopri5(rtol=RTOL, atol=ATOL), t_eval=T_EVAL)
+            best[k] = min(best[k], time.perf_counter() - t0)
+            finals[k] = tr.x[:, -1]
+    return len(x0) / best[0], len(x0) / best[1], float(np.abs(finals[0] - finals[1]).max())
+
+
 def first_result_times() -> tuple[float, float]:
     """Seconds to a first result in a fresh process: cold cache, then warm."""
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, LASALLE_CACHE_DIR=cache)
         times = []
         for _ in range(2):
             out = subprocess.run([sys.executable, "-c", _FIRST_RESULT], env=env, capture_output=True, text=True,
@@ -164,6 +193,11 @@ def main() -> None:
     print(f"lasalle.simulate        {rate:10.0f} runs/s   (target >= 12000)")
     print(f"solve_ivp loop (RK45)   {rate_ivp:10.1f} runs/s   ratio {rate / rate_ivp:7.0f}x (target >= 200x)")
     print(f"  max |final state difference| over {nb} runs: {err:.2e} (same method and tolerances)")
+    prev = against_previous(x0)
+    if prev is not None:
+        now, before, diff = prev
+        print(f"current vs previous kernel (interleaved, best of 5): {now:.0f} vs {before:.0f} runs/s, ratio "
+              f"{now / before:.3f} (target >= 0.97); max |final state difference| {diff:.2e}")
     rate_ct = bench_python_control(x0[: max(1, nb // 4)])
     if rate_ct is None:
         print("python-control          not installed (pip install control) - skipped")

@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
 from lasalle.errors import ParameterError
-from lasalle.plants.rigid_body import REPORT_J
+from lasalle.systems.rigid_body import REPORT_J
 from lasalle.report import findings_rigid_body as F
 
 J = np.array(REPORT_J)

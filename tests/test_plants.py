@@ -27,7 +27,7 @@ from lasalle._formula import pure
 from lasalle.errors import ParameterError, ShapeError
 from lasalle.kinematics import MRP, Gibbs, ReportRodrigues
 from lasalle.plants import RigidBody, ScalarArm, TwoLinkArm
-from lasalle.plants import two_link as tl
+from lasalle.systems import two_link as tl
 
 SETTINGS = settings(max_examples=50, deadline=None)
 
@@ -184,7 +184,7 @@ def test_two_link_Mdot_minus_2C_is_skew_symmetric(params, q, dq):
     """
     arm = TwoLinkArm(**params)
     h = 1e-30
-    m11, m12, m22 = pure(tl.mass_matrix_entries)(arm.params(), complex(q[1], h))
+    m11, m12, m22 = pure(tl.mass_matrix_entries)(arm.values(), complex(q[1], h))
     dM = np.array([[m11.imag, m12.imag], [m12.imag, m22.imag]]) / h
     Mdot = dM * dq[1]
     C = arm.coriolis(q, dq)

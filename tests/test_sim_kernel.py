@@ -1,36 +1,42 @@
-"""The compiled entry points agree with the Python objects they serve.
+"""The generated glue agrees with the declarations it serves (lasalle.sim.glue).
 
-The entry points of lasalle.sim._kernel pass tuple lengths as literals (Numba needs them at
-compile time); a mismatch with a plant's or controller's parameter vector would read past a
-row.  Source of truth: the dataclasses' own ``params()``, ``n_states`` and ``n_inputs``.
+The glue passes tuple lengths to the kernel as literals (Numba needs them at compile time); a
+mismatch with a plant's or controller's parameter vector would read past a row.  Source of
+truth: the declarations' own ``params()``, ``n_states`` and ``n_inputs``.
 """
 
 from __future__ import annotations
 
-import inspect
 import re
 
 import pytest
 
-from lasalle.sim import _kernel as K
-from lasalle.sim.simulate import _SYSTEMS
+import lasalle as L
+from lasalle.sim.glue import glue_for
+
+PAIRS = [(L.TwoLinkArm, L.PassivityArm), (L.ScalarArm, L.BacksteppingScalarArm), (L.RigidBody, L.PassivityAttitude),
+         (L.TwoLinkArm, L.ZeroInput), (L.ScalarArm, L.ZeroInput), (L.RigidBody, L.ZeroInput)]
 
 
-@pytest.mark.parametrize("pair", sorted(_SYSTEMS, key=lambda p: _SYSTEMS[p]), ids=lambda p: f"{p[0].__name__}-{p[1].__name__}")
+@pytest.mark.parametrize("pair", PAIRS, ids=lambda p: f"{p[0].__name__}-{p[1].__name__}")
 def test_entry_literals_match_the_objects(pair):
-    ctrl_cls, plant_cls = pair
-    code = _SYSTEMS[pair]
+    plant_cls, ctrl_cls = pair
     plant, ctrl = plant_cls(), ctrl_cls()
-    expected = (plant.n_states, plant.n_inputs, plant.params().shape[0], ctrl.params().shape[0])
-    assert K.ENTRY_SHAPES[code] == expected
-    src = inspect.getsource(K.ENTRY_POINTS[code].py_func)
-    literals = re.search(r"(\d+), (\d+), (\d+), (\d+), lo, hi", src)
-    assert literals is not None, src
+    g = glue_for(plant_cls, ctrl_cls)
+    expected = (plant.n_states, plant.n_inputs, plant.params().shape[0], max(1, ctrl.params().shape[0]))
+    assert (g.n, g.m, g.NP, g.NC) == expected
+    literals = re.search(r"(\d+), (\d+), (\d+), (\d+), lo, hi", g.path.read_text())
+    assert literals is not None
     assert tuple(int(v) for v in literals.groups()) == expected
+    # one generated module per pair, named for the pair, no system named anywhere else
+    assert plant_cls.__name__ in g.path.name and ctrl_cls.__name__ in g.path.name
 
 
-def test_every_entry_point_is_reachable():
-    assert set(K.ENTRY_POINTS) == set(_SYSTEMS.values()) == set(K.ENTRY_SHAPES)
+def test_supply_claims_follow_the_declarations():
+    """A passivity monitor needs a declared supply rate: the backstepping law declares none."""
+    assert glue_for(L.TwoLinkArm, L.PassivityArm).has_supply
+    assert not glue_for(L.ScalarArm, L.BacksteppingScalarArm).has_supply
+    assert glue_for(L.ScalarArm, L.ZeroInput).has_supply  # the plant's energy supply xi dq
 
 
 def test_one_compiled_signature_for_every_batch_size_and_solver():
@@ -40,13 +46,13 @@ def test_one_compiled_signature_for_every_batch_size_and_solver():
     import sys
 
     script = (
-        "import numpy as np, lasalle as L; from lasalle.sim import _kernel as K\n"
+        "import numpy as np, lasalle as L; from lasalle.sim.glue import glue_for\n"
         "p, c = L.ScalarArm(), L.BacksteppingScalarArm()\n"
         "L.simulate(p, c, [[1.0, 0.0, 0.0]], 1.0)\n"
         "L.simulate(p, c, np.zeros((40, 3)) + 0.5, 1.0, t_eval=[0.0, 0.5, 1.0])\n"
         "L.simulate(p, c, [[1.0, 0.0, 0.0]], 1.0, solver=L.Euler(dt=0.01), sample_period=0.1)\n"
         "L.simulate(p, c, np.zeros((3, 3)), 1.0, solver=L.RK4(dt=0.1))\n"
-        "print(len(K.run_scalar_arm.signatures))\n"
+        "print(len(glue_for(type(p), type(c)).run.signatures))\n"
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "1"

@@ -29,10 +29,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lasalle as L
-from lasalle.controllers import backstepping as bs
-from lasalle.controllers import passivity as ps
 from lasalle.errors import IncompatibleSystemError, ParameterError, ShapeError
-from lasalle.plants import two_link as tl
+from lasalle.systems import scalar_arm as bs
+from lasalle.systems import two_link as tl
 from lasalle.verify import Box, RegionOptions, Search, Verdict
 from lasalle.verify._sym import exact, symbolic
 from lasalle.verify.rules import NONNEG, NONPOS, POS, decompose, sign
@@ -53,8 +52,8 @@ def numeric_V_dot(plant, ctrl, x, control=None):
     if control is None:
         u = ctrl.u(plant, x)
     else:
-        cols = [x[..., i] for i in range(plant.n_states)]
-        out = control(plant.params(), ctrl.params(), *cols)
+        cols = tuple(x[..., i] for i in range(plant.n_states))
+        out = control(plant.values(), ctrl.values(), cols)
         out = out if isinstance(out, tuple) else (out,)
         u = np.stack(np.broadcast_arrays(*out), axis=-1)
     f = plant.dynamics(x, u)
@@ -75,30 +74,36 @@ def gain(cert, name: str) -> sp.Symbol:
 # ---------------------------------------------------------------------------------------------
 # Mutated laws (test-only), written like the controllers' formulas and run through the same
 # machinery: one term of each law with its sign flipped.
-def arm_damping_flipped(pp, pc, q1, q2, dq1, dq2):
-    g1, g2 = tl.gravity_entries(pp, q1, q2)
-    e1 = q1 - pc[ps.QR1]
-    e2 = q2 - pc[ps.QR2]
-    u1 = g1 - (pc[ps.KP11] * e1 + pc[ps.KP12] * e2) + pc[ps.K1] * np.tanh(dq1)
-    u2 = g2 - (pc[ps.KP21] * e1 + pc[ps.KP22] * e2) + pc[ps.K1] * np.tanh(dq2)
+def arm_damping_flipped(p, c, x):
+    q1, q2, dq1, dq2 = x
+    g1, g2 = tl.gravity_entries(p, q1, q2)
+    e1 = q1 - c.q_ref[0]
+    e2 = q2 - c.q_ref[1]
+    u1 = g1 - (c.Kp[0][0] * e1 + c.Kp[0][1] * e2) + c.k1 * np.tanh(dq1)
+    u2 = g2 - (c.Kp[1][0] * e1 + c.Kp[1][1] * e2) + c.k1 * np.tanh(dq2)
     return u1, u2
 
 
-def backstepping_z_gain_flipped(pp, pc, q, dq, xi):
-    z = xi - bs.virtual_control(pp, pc, q, dq)
-    return bs.backstepping_control(pp, pc, q, dq, xi) + 2.0 * pc[bs.KZ] * z
+def backstepping_z_gain_flipped(p, c, x):
+    q, dq, xi = x
+    z = xi - bs.virtual_control(p, c, q, dq)
+    return bs.backstepping_control(p, c, q, dq, xi) + 2.0 * c.k * z
 
 
-def attitude_damping_flipped(pp, pc, r1, r2, r3, w1, w2, w3):
-    u1, u2, u3 = ps.attitude_control(pp, pc, r1, r2, r3, w1, w2, w3)
-    k2 = pc[ps.AK2]
-    return u1 + 2.0 * k2 * np.tanh(w1), u2 + 2.0 * k2 * np.tanh(w2), u3 + 2.0 * k2 * np.tanh(w3)
+_attitude_law = L.PassivityAttitude.formula("control")
 
 
-def backstepping_cubic(pp, pc, q, dq, xi):
+def attitude_damping_flipped(p, c, x):
+    u1, u2, u3 = _attitude_law(p, c, x)
+    k2 = c.k2
+    return u1 + 2.0 * k2 * np.tanh(x[3]), u2 + 2.0 * k2 * np.tanh(x[4]), u3 + 2.0 * k2 * np.tanh(x[5])
+
+
+def backstepping_cubic(p, c, x):
     """The Lyapunov law plus z^3: V1_dot = -dq^2 - k z^2 + z^4, negative only for z^2 < k."""
-    z = xi - bs.virtual_control(pp, pc, q, dq)
-    return bs.backstepping_control(pp, pc, q, dq, xi) + z * z * z
+    q, dq, xi = x
+    z = xi - bs.virtual_control(p, c, q, dq)
+    return bs.backstepping_control(p, c, q, dq, xi) + z * z * z
 
 
 # ---------------------------------------------------------------------------------------------
@@ -391,15 +396,15 @@ def test_region_figure(certificates, tmp_path):
 # The building blocks
 def test_symbolic_formulas_are_exact_and_follow_module_calls():
     x = sp.symbols("q1 q2 dq1 dq2", real=True)
-    pp = [exact(v) for v in L.TwoLinkArm().params()]
-    pc = [exact(v) for v in L.PassivityArm().params()]
-    u1, _ = symbolic(ps.arm_control)(pp, pc, *x)  # calls tl.gravity_entries through the module
+    u1, _ = symbolic(L.PassivityArm.formula("control"))(L.TwoLinkArm().symbolic_values(),
+                                                        L.PassivityArm().symbolic_values(), x)  # calls gravity_entries
     assert not u1.atoms(sp.Float)
     g, l1, l2 = sp.Rational(981, 100), sp.Rational(2, 5), sp.Rational(2, 5)
     expected = 4 * g * l1 + sp.Rational(3, 2) * g * l2 + 10 * sp.Rational(2, 5)  # g1 - Kp e1 at rest, q = 0
     assert u1.subs({s: 0 for s in x}) == expected
     with pytest.raises(TypeError, match="expects a @formula"):
         symbolic(42)
+    assert exact(0.242) == sp.Rational(121, 500)
 
 
 def test_sign_rules():
@@ -421,8 +426,8 @@ def test_sign_rules():
 def test_bad_input():
     with pytest.raises(IncompatibleSystemError, match="BacksteppingScalarArm controls a ScalarArm"):
         L.verify(L.TwoLinkArm(), L.BacksteppingScalarArm())
-    with pytest.raises(IncompatibleSystemError, match="verify knows the closed loops"):
-        L.verify(L.TwoLinkArm(), L.ZeroInput())
+    with pytest.raises(IncompatibleSystemError, match="verify runs the compiled closed loops of declared systems"):
+        L.verify(L.TwoLinkArm(), object())
     with pytest.raises(ParameterError, match=r"box names must be states \['q', 'dq', 'xi'\]; got \['q1'\]"):
         L.verify(L.ScalarArm(), L.BacksteppingScalarArm(), box={"q1": (0, 1)})
     with pytest.raises(ParameterError, match="box bounds of dq must satisfy lower < upper; got"):
@@ -446,10 +451,11 @@ def test_replace_keeps_other_bounds():
     assert dataclasses.replace(cert_box, lower=(0.0, 0.0, 0.0)).lower == (0.0, 0.0, 0.0)
 
 
-def backstepping_cross_term(pp, pc, q, dq, xi):
+def backstepping_cross_term(p, c, x):
     """The Lyapunov law plus cos(q) dq: V1_dot = -dq^2 - k z^2 + cos(q) dq z, <= 0 for k >= 1/4
     (|cos(q) dq z| <= (dq^2 + z^2)/2 for k = 1), which no rule shows."""
-    return bs.backstepping_control(pp, pc, q, dq, xi) + np.cos(q) * dq
+    q, dq, xi = x
+    return bs.backstepping_control(p, c, q, dq, xi) + np.cos(q) * dq
 
 
 def test_true_but_unprovable_rate_is_unknown_and_its_region_is_limited_by_the_box():

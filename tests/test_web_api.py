@@ -24,7 +24,7 @@ with warnings.catch_warnings():  # Starlette >= 1.10 asks for httpx2, which is n
     from fastapi.testclient import TestClient
 import lasalle as L
 from lasalle import metrics as MX
-from lasalle.plants import two_link as tl
+from lasalle.systems import two_link as tl
 from lasalle.web import Limits, create_app
 from lasalle.web.app import LRUCache
 
@@ -83,7 +83,7 @@ def test_two_link_geometry_is_the_plants_kinematics(client):
     np.testing.assert_allclose(np.hypot(g["x2"] - g["x1"], g["y2"] - g["y1"]), 0.3, rtol=0, atol=1e-12)
     # heights against the plant's potential P = g (m1 y1 + m2 y2) (the plant's sign convention)
     plant = L.TwoLinkArm(l1=0.5, l2=0.3, m1=2.0, m2=1.0)
-    P = np.array([[tl.potential(plant.params(), a, b) for a, b in zip(r1, r2)] for r1, r2 in zip(q1, q2)])
+    P = np.array([[tl.potential(plant.values(), a, b) for a, b in zip(r1, r2)] for r1, r2 in zip(q1, q2)])
     np.testing.assert_allclose(plant.g * (2.0 * g["y1"] + 1.0 * g["y2"]), P, rtol=1e-12, atol=1e-12)
 
 
@@ -466,7 +466,11 @@ def test_serve_binds_localhost_and_no_open_never_opens(monkeypatch):
     r = run("serve", "--no-open", "--port", "8123")
     assert r.exit_code == 0, r.output
     assert sys.getswitchinterval() == interval  # restored when the server returns
-    assert calls == [{"host": "127.0.0.1", "port": 8123, "log_level": "warning", "timeout_keep_alive": 30}]
+    # the bound address, the port and the keep-alive; the hardening options (a header timeout, a
+    # connection cap, docs/hardening.md) come with them
+    assert len(calls) == 1
+    assert {k: calls[0][k] for k in ("host", "port", "log_level", "timeout_keep_alive")} == \
+        {"host": "127.0.0.1", "port": 8123, "log_level": "warning", "timeout_keep_alive": 30}
     assert opened == []
     assert "http://127.0.0.1:8123/" in r.output
 

@@ -11,6 +11,8 @@ from .errors import IncompatibleSystemError as IncompatibleSystemError
 from .errors import LasalleError as LasalleError
 from .errors import ParameterError as ParameterError
 from .errors import ShapeError as ShapeError
+from .linearize import Linearization as Linearization
+from .linearize import linearize as linearize
 from .kinematics import MRP as MRP
 from .kinematics import Gibbs as Gibbs
 from .kinematics import ReportRodrigues as ReportRodrigues

@@ -285,13 +285,13 @@ class Declared:
         for p in type(self).__params__:
             v = getattr(self, p.name)
             if p.kind is Kind.CHOICE:
-                parts.append(f"{p.display} = {p.choice_name(v)}")
+                parts.append(f"{p.name} = {p.choice_name(v)}")
                 continue
             if p.kind is Kind.FLAG:
-                parts.append(f"{p.display} = {'on' if v else 'off'}")
+                parts.append(f"{p.name} = {'on' if v else 'off'}")
                 continue
             unit = "" if p.unit in ("-", "") else f" {p.unit}"
-            parts.append(f"{p.display} = {format_value(v)}{unit}")
+            parts.append(f"{p.name} = {format_value(v)}{unit}")
         return ", ".join(parts)
 
 

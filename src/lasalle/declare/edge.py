@@ -428,6 +428,18 @@ def _at_most_t_final(namer: Namer, field: str, value: float | None, t_final: flo
                         field)
 
 
+def check_period(namer: Namer, field: str, value: float | None, t_final: float) -> None:
+    """``value`` (a step, period or spacing [s]) is > 0 and at most ``t_final``.
+
+    Raises
+    ------
+    EdgeError
+        Naming ``field``.
+    """
+    _positive(namer, field, value, "s")
+    _at_most_t_final(namer, field, value, t_final)
+
+
 def integration(*, t_final: float, solver: str | None, dt: float | None, rtol: float | None, atol: float | None,
                 sample_period: float | None, t_step: float | None, namer: Namer | None = None) -> Integration:
     """The solver, output grid and sample period of the given settings (None: default).
@@ -441,10 +453,10 @@ def integration(*, t_final: float, solver: str | None, dt: float | None, rtol: f
     from ..sim import RK4, Dopri5, Euler
 
     namer = namer or CliNamer()
-    for field, value in (("t_final", t_final), ("dt", dt), ("rtol", rtol), ("atol", atol),
+    for name_, value in (("t_final", t_final), ("dt", dt), ("rtol", rtol), ("atol", atol),
                          ("sample_period", sample_period), ("t_step", t_step)):
         if value is not None and not math.isfinite(value):
-            raise EdgeError(f"{namer.name(field)} must be finite; got {value}", field)
+            raise EdgeError(f"{namer.name(name_)} must be finite; got {value}", name_)
     _positive(namer, "t_final", t_final, "s")
     name = "dopri5" if solver is None else str(solver)
     if name not in SOLVER_NAMES:

@@ -117,7 +117,8 @@ def check(f: Any, owner: str, member: str, _seen: set[Any] | None = None) -> set
                 )
             continue
         else:
-            raise DeclarationError(f"{label} ({_where(fn, line)}) reads the undefined name {name!r}")
+            raise DeclarationError(f"{label} ({_where(fn, line)}) reads the undefined name {name!r} (a module-level "
+                                   "constant a formula reads is defined before the class)")
         attr = None
         nxt = instructions[k + 1] if k + 1 < len(instructions) else None
         if nxt is not None and nxt.opname in ("LOAD_ATTR", "LOAD_METHOD"):

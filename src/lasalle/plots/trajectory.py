@@ -18,9 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from ..controllers import BacksteppingLaw, BacksteppingScalarArm, PassivityArm, PassivityAttitude
-from ..errors import IncompatibleSystemError, ParameterError
-from ..plants import RigidBody, ScalarArm, TwoLinkArm
+from ..errors import ParameterError
 from ..sim import Status, Trajectory
 
 _COMPONENT_STYLES = ("-", "--", ":", "-.")
@@ -31,7 +29,7 @@ class Panel:
     """One axis of a time-history figure.
 
     ``values(traj)`` returns ``(B, T, k)`` samples of ``k`` components named ``names``;
-    ``reference(traj)`` returns ``k`` set-point values (None: no line) drawn dashed in grey.
+    ``reference(traj)`` returns set-point values (None: no line) drawn dashed in grey.
     """
 
     ylabel: str
@@ -41,163 +39,86 @@ class Panel:
     log: bool = False
 
 
-def _x(lo: int, hi: int) -> Callable[[Trajectory], NDArray[np.float64]]:
-    return lambda tr: tr.x[..., lo:hi]
-
-
-def _u(lo: int, hi: int) -> Callable[[Trajectory], NDArray[np.float64]]:
-    return lambda tr: tr.u[..., lo:hi]
-
-
 def _V(tr: Trajectory) -> NDArray[np.float64]:
     return tr.V[..., None]
 
 
-def _runs_controllers(tr: Trajectory) -> tuple[object, ...]:
-    """Every run's controller (one shared object, or each run's own in a gain sweep)."""
-    return (tr.controller,) if tr.controllers is None else tr.controllers
+def _equilibria(tr: Trajectory) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+    """Each distinct run's equilibrium ``x*`` and the input there ``u* = u(x*)``."""
+    seen: dict[tuple[int, int], tuple[tuple[float, ...], tuple[float, ...]]] = {}
+    for b in range(tr.n_runs):
+        plant, ctrl = tr.plant_of(b), tr.controller_of(b)
+        key = (id(plant), id(ctrl))
+        if key not in seen:
+            xs = np.array(ctrl.equilibrium_state(plant), dtype=np.float64)
+            us = ctrl.u(plant, xs)
+            seen[key] = (tuple(float(v) for v in xs), tuple(float(v) for v in us))
+    return list(seen.values())
 
 
-def _arm_refs(t: Trajectory) -> tuple[float, ...]:
-    return tuple(float(v) for c in _runs_controllers(t) if isinstance(c, PassivityArm) for v in c.q_ref)
+def _columns(kind: str, idx: tuple[int, ...]) -> Callable[[Trajectory], NDArray[np.float64]]:
+    sl = list(idx)
+    return (lambda tr: tr.x[..., sl]) if kind == "x" else (lambda tr: tr.u[..., sl])
 
 
-def _arm_torque_refs(t: Trajectory) -> tuple[float, ...]:
-    return tuple(float(v) for b, c in enumerate(_runs_controllers(t)) if isinstance(c, PassivityArm)
-                 for v in t.plant_of(b).gravity(c.q_ref))
+def _references(kind: str, idx: tuple[int, ...]) -> Callable[[Trajectory], tuple[float, ...]]:
+    def refs(tr: Trajectory) -> tuple[float, ...]:
+        return tuple(pt[0 if kind == "x" else 1][i] for pt in _equilibria(tr) for i in idx)
 
-
-def _scalar_refs(t: Trajectory) -> tuple[float, ...]:
-    return tuple(float(c.q_ref) for c in _runs_controllers(t) if isinstance(c, BacksteppingScalarArm))
-
-
-def _two_link_panels(tr: Trajectory) -> tuple[Panel, ...]:
-    return (
-        Panel(ylabel="joint angle q [rad]", names=("$q_1$", "$q_2$"), values=_x(0, 2), reference=_arm_refs),
-        Panel(ylabel="joint rate $\\dot q$ [rad/s]", names=("$\\dot q_1$", "$\\dot q_2$"), values=_x(2, 4),
-              reference=lambda t: (0.0, 0.0)),
-        Panel(ylabel="torque u [N m]", names=("$u_1$", "$u_2$"), values=_u(0, 2), reference=_arm_torque_refs),
-        Panel(ylabel="storage V [J]" if isinstance(tr.controller, PassivityArm) else "energy V [J]",
-              names=("V",), values=_V, log=True),
-    )
-
-
-def _scalar_arm_panels(tr: Trajectory) -> tuple[Panel, ...]:
-    return (
-        Panel(ylabel="angle q [rad]", names=("q",), values=_x(0, 1), reference=_scalar_refs),
-        Panel(ylabel="rate $\\dot q$ [rad/s]", names=("$\\dot q$",), values=_x(1, 2)),
-        Panel(ylabel="actuator torque $\\xi$ [N m]", names=("$\\xi$",), values=_x(2, 3)),
-        Panel(ylabel="torque rate $\\tau = \\dot\\xi$ [N m/s]", names=("$\\tau$",), values=_u(0, 1)),
-        Panel(ylabel="$V_1$ [mixed units]", names=("$V_1$",), values=_V, log=True)
-        if isinstance(tr.controller, BacksteppingScalarArm)
-        else Panel(ylabel="energy V [J]", names=("V",), values=_V, log=True),
-    )
-
-
-def _rigid_body_panels(tr: Trajectory) -> tuple[Panel, ...]:
-    sym = {"report": "\\rho", "gibbs": "g", "mrp": "\\sigma"}.get(tr.plant.kinematics.name, "\\rho")
-    return (
-        Panel(ylabel=f"attitude ${sym}$ ({tr.plant.kinematics.name}) [-]",
-              names=tuple(f"${sym}_{i}$" for i in (1, 2, 3)), values=_x(0, 3), reference=lambda t: (0.0,)),
-        Panel(ylabel="body rate $\\omega$ [rad/s]", names=tuple(f"$\\omega_{i}$" for i in (1, 2, 3)),
-              values=_x(3, 6), reference=lambda t: (0.0,)),
-        Panel(ylabel="torque u [N m]", names=("$u_1$", "$u_2$", "$u_3$"), values=_u(0, 3),
-              reference=lambda t: (0.0,)),
-        Panel(ylabel="storage U [J]" if isinstance(tr.controller, PassivityAttitude) else "energy V [J]",
-              names=("U",) if isinstance(tr.controller, PassivityAttitude) else ("V",), values=_V, log=True),
-    )
+    return refs
 
 
 def panels(traj: Trajectory) -> tuple[Panel, ...]:
-    """The panels drawn for ``traj``'s plant.
+    """The panels drawn for ``traj``, from its declaration.
 
-    Raises
-    ------
-    IncompatibleSystemError
-        If the plant is not one of lasalle's.
+    One panel per unit of the states (in state order), one per unit of the inputs, and V:
+    each labelled by the plant's ``panel_label`` (its ``panel_labels``, else the components'
+    labels) and the unit; the dashed grey lines are the equilibrium ``x*`` and its input
+    ``u* = u(x*)`` (for a gain sweep, every run's own).
     """
-    if isinstance(traj.plant, TwoLinkArm):
-        return _two_link_panels(traj)
-    if isinstance(traj.plant, ScalarArm):
-        return _scalar_arm_panels(traj)
-    if isinstance(traj.plant, RigidBody):
-        return _rigid_body_panels(traj)
-    raise IncompatibleSystemError(f"no figure layout for plant {type(traj.plant).__name__}")
+    plant, ctrl = traj.plant, traj.controller
+    out = []
+    for kind, items in (("x", plant.states), ("u", plant.inputs)):
+        units: dict[str, list[int]] = {}
+        for i, item in enumerate(items):
+            units.setdefault(item.unit, []).append(i)
+        for unit, idx in units.items():
+            members = tuple(items[i] for i in idx)
+            label = plant.panel_label(unit, tuple(m.name for m in members))
+            out.append(Panel(ylabel=f"{label} [{unit}]", names=tuple(m.display for m in members),
+                             values=_columns(kind, tuple(idx)), reference=_references(kind, tuple(idx))))
+    out.append(Panel(ylabel=f"{ctrl.storage_label} [{ctrl.storage_unit}]", names=(_symbol(ctrl.storage_label),),
+                     values=_V, log=True))
+    return tuple(out)
 
 
-def _fmt_vec(v: NDArray[np.float64]) -> str:
-    return "(" + ", ".join(f"{float(a):.4g}" for a in np.ravel(v)) + ")"
+def _symbol(label: str) -> str:
+    """``"storage V"`` -> ``"V"``: the symbol at the end of a label."""
+    return label.split()[-1] if label.strip() else "V"
 
 
-def _fmt_matrix(a: NDArray[np.float64]) -> str:
-    if not np.any(a):
-        return "0"
-    if np.array_equal(a, np.diag(np.diag(a))):
-        d = np.diag(a)
-        return f"{d[0]:.4g} I" if np.all(d == d[0]) else "diag" + _fmt_vec(d)
-    return "[" + "; ".join(" ".join(f"{x:.4g}" for x in row) for row in a) + "]"
+def pretty_unit(text: str) -> str:
+    """Powers as superscripts for captions: ``kg m^2`` -> ``kg m²``."""
+    for a, b in (("^-1", "⁻¹"), ("^2", "²"), ("^3", "³")):
+        text = text.replace(a, b)
+    return text
 
 
 def plant_title(traj: Trajectory) -> str:
-    """The plant's name in words.
-
-    Raises
-    ------
-    IncompatibleSystemError
-        If the plant is not one of lasalle's.
-    """
-    p = traj.plant
-    if isinstance(p, TwoLinkArm):
-        return "Two-link arm"
-    if isinstance(p, ScalarArm):
-        return "Scalar arm with integrator"
-    if isinstance(p, RigidBody):
-        return f"Rigid body ({p.kinematics.name} kinematics)"
-    raise IncompatibleSystemError(f"no title for plant {type(p).__name__}")
+    """The plant's name in words (its declaration's ``title`` or ``describe()``)."""
+    return traj.plant.describe()
 
 
 def system_title(traj: Trajectory) -> str:
     """One line naming the plant and the control law."""
-    c = traj.controller
-    if isinstance(c, PassivityArm):
-        return f"{plant_title(traj)}, passivity law u = g(q) - Kp (q - q_ref) - k1 tanh(dq)"
-    if isinstance(c, BacksteppingScalarArm):
-        return f"{plant_title(traj)}, backstepping law '{c.law.value}'"
-    if isinstance(c, PassivityAttitude):
-        return f"{plant_title(traj)}, passivity law '{c.law.value}'"
-    return f"{plant_title(traj)}, {type(c).__name__}"
+    return f"{plant_title(traj)}, {traj.controller.describe()}"
 
 
 def parameters_line(traj: Trajectory) -> str:
-    """The plant and controller parameters with their units, for a caption.
-
-    Raises
-    ------
-    IncompatibleSystemError
-        If the plant is not one of lasalle's.
-    """
+    """The plant and controller parameters with their units, for a caption."""
     p, c = traj.plant, traj.controller
-    if isinstance(p, TwoLinkArm):
-        plant = (
-            f"m1 = {p.m1:g} kg, m2 = {p.m2:g} kg, l1 = {p.l1:g} m, l2 = {p.l2:g} m, g = {p.g:g} m/s², "
-            f"D = {_fmt_matrix(p.D)} N m s/rad"
-        )
-    elif isinstance(p, ScalarArm):
-        plant = f"p1 = {p.p1:g} kg m², p3 = {p.p3:g} kg m²"
-    elif isinstance(p, RigidBody):
-        plant = f"J = {_fmt_matrix(p.J)} kg m²"
-    else:
-        raise IncompatibleSystemError(f"no parameter line for plant {type(p).__name__}")
-    if isinstance(c, PassivityArm):
-        ctrl = f"Kp = {_fmt_matrix(c.Kp)} N m/rad, k1 = {c.k1:g} N m, q_ref = {_fmt_vec(c.q_ref)} rad"
-    elif isinstance(c, BacksteppingScalarArm):
-        k = f", k = {c.k:g} 1/s" if c.law is BacksteppingLaw.LYAPUNOV else ""
-        ctrl = f"q_ref = {c.q_ref:g} rad{k}"
-    elif isinstance(c, PassivityAttitude):
-        ctrl = f"k1 = {c.k1:g} N m, k2 = {c.k2:g} N m"
-    else:
-        ctrl = type(c).__name__
-    return f"{plant}; {ctrl}"
+    ctrl = c.parameters_line() or type(c).__name__
+    return pretty_unit(f"{p.parameters_line()}; {ctrl}")
 
 
 def integration_line(traj: Trajectory) -> str:
@@ -276,18 +197,14 @@ def plot_trajectory(traj: Trajectory, *, title: str | None = None, width: float 
     matplotlib.figure.Figure
         With an Agg canvas; save it with :func:`save_figure` or ``fig.savefig``.
 
-    Raises
-    ------
-    IncompatibleSystemError
-        If the plant is not one of lasalle's.
     """
     pans = panels(traj)
     fig, axes = _new_figure(len(pans), width)
     series = [(f"run {b}", traj, b) for b in range(traj.n_runs)]
     _draw(axes, pans, series)
     fig.suptitle(title or system_title(traj), fontsize="medium")
-    caption = [integration_line(traj), parameters_line(traj), "dashed grey: set point (torque: g(q_ref))"
-               if isinstance(traj.plant, TwoLinkArm) else "dashed grey: set point"]
+    caption = [integration_line(traj), parameters_line(traj),
+               "dashed grey: the equilibrium x* and the input there, u(x*)"]
     ends = _ends_line(traj)
     if ends:
         caption.append("x: " + ends)
@@ -335,8 +252,15 @@ def plot_comparison(trajs: Mapping[str, Trajectory], *, title: str | None = None
 
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 100) -> Path:
-    """Write ``fig`` to ``path`` (format from the suffix), creating parent folders; return it."""
+    """Write ``fig`` to ``path`` (format from the suffix), creating parent folders; return it.
+
+    The file appears whole or not at all (written beside ``path``, then renamed into place): a
+    failure mid-write leaves the previous file intact.
+    """
+    from .._atomic import atomic_path
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    fmt = path.suffix.lstrip(".").lower() or None  # None: Matplotlib's savefig.format
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
     return path

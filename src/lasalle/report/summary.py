@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import metrics
-from ..errors import IncompatibleSystemError, ParameterError
+from ..errors import ParameterError
 from ..sim import Status, Trajectory
 
 #: Default settling band: 2 %.

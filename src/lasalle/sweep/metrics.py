@@ -43,10 +43,10 @@ RUN_METRICS: MappingProxyType[Metric, str] = MappingProxyType({
 DESCRIPTIONS = MappingProxyType({
     Metric.SETTLING_TIME: "2 % settling time of the error to the set point [s]; inf: not settled or run failed",
     Metric.OVERSHOOT: "largest relative overshoot of a referenced coordinate [-]",
-    Metric.PEAK_U: "max_t |u(t)| (Euclidean) [N m; N m/s for the scalar arm]",
+    Metric.PEAK_U: "max_t |u(t)| (Euclidean) [the inputs' unit]",
     Metric.CHATTERING: "fraction of output steps on which the input increment reverses sign [-]",
-    Metric.FINAL_ERROR: "error to the set point at the last valid sample [rad; - for the rigid body]",
-    Metric.INPUT_ENERGY: "integral of |u|^2 dt (trapezoid) [N^2 m^2 s; N^2 m^2/s for the scalar arm]",
+    Metric.FINAL_ERROR: "error to the set point at the last valid sample [the set-point states' unit]",
+    Metric.INPUT_ENERGY: "integral of |u|^2 dt (trapezoid) [the inputs' unit squared times s]",
     Metric.CERTIFICATE: "lasalle.verify verdict of the gain point, coded as in attribute 'codes'",
 })
 

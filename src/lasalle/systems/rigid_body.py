@@ -166,6 +166,16 @@ class RigidBody(Plant):
 
     __formula_members__ = {"energy": _energy}
 
+    def drawing(self, x: ArrayLike) -> dict[str, object]:
+        """The page's animation: the body frame, ``{"R"}`` with the body-to-inertial rotation
+        matrices ``(..., 3, 3)`` of the parameter set (NaN where the state is not finite), which
+        the page draws as three axes."""
+        rho = np.asarray(x, dtype=np.float64)[..., :3]
+        ok = np.all(np.isfinite(rho), axis=-1)
+        R = np.full((*rho.shape[:-1], 3, 3), np.nan)
+        R[ok] = self.kinematics.to_rotation_matrix(rho[ok])
+        return {"R": R}
+
     def H(self, rho: ArrayLike) -> NDArray[np.float64]:
         """Kinematic matrix of the parameter set: ``(..., 3) -> (..., 3, 3)``."""
         return self.kinematics.H(rho)

@@ -150,6 +150,18 @@ class TwoLinkArm(Plant):
     # keep lasalle 0.1's batched signatures (q, dq)
     __formula_members__ = {"energy": _energy, "inertia": _inertia, "coriolis": _coriolis}
 
+    def drawing(self, x: ArrayLike) -> dict[str, object]:
+        """The page's animation: the links as a planar chain from the base, ``x (..., 4)``.
+
+        ``{"x1", "y1", "x2", "y2"}``: the elbow and the tip [m] (a planar chain from the origin,
+        which the page draws as links), ``q1`` from the horizontal, ``q2`` relative to link 1.
+        """
+        x = np.asarray(x, dtype=np.float64)
+        q1, q2 = x[..., 0], x[..., 1]
+        x1, y1 = self.l1 * np.cos(q1), self.l1 * np.sin(q1)
+        return {"x1": x1, "y1": y1, "x2": x1 + self.l2 * np.cos(q1 + q2),
+                "y2": y1 + self.l2 * np.sin(q1 + q2)}
+
     def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
         """Inertia matrix ``M(q)``: ``q (..., 2)`` -> ``(..., 2, 2)`` [kg m^2]."""
         q = np.asarray(q, dtype=np.float64)

@@ -53,6 +53,7 @@ class ZeroInput(Controller):
     """
 
     plant = None
+    title = "ZeroInput (u = 0)"
     storage_label = "energy V"
     storage_unit = "J"
 

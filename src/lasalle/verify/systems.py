@@ -101,7 +101,7 @@ def closed_loop(plant: Any, controller: Any, *, control: Callable[..., Any] | No
     IncompatibleSystemError
         If the objects are not declarations, or the plant is not the controller's.
     """
-    check_system(plant, controller)
+    check_system(plant, controller, "verify")
     plant_cls, ctrl_cls = type(plant), type(controller)
     formulas = ctrl_cls.formulas_for(plant_cls)
     names = plant_cls.state_names

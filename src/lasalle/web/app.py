@@ -46,6 +46,7 @@ from ..errors import LasalleError
 from ..sim import Status, simulate
 from . import models as M
 from . import systems as S
+from ..declare.registry import Registry, discover
 from .systems import InputError, LimitError, Limits
 
 log = logging.getLogger("lasalle.web")
@@ -195,10 +196,12 @@ class Pool:
 
 
 class ServerState:
-    """What one app holds: its limits, pools, certificate cache and warm-up state."""
+    """What one app holds: its systems, limits, pools, certificate cache and warm-up state."""
 
-    def __init__(self, limits: Limits, warm: bool) -> None:
+    def __init__(self, limits: Limits, warm: bool, registry: Registry, models: M.Models) -> None:
         self.limits = limits
+        self.registry = registry
+        self.models = models
         self.sim_pool = Pool(limits.concurrent_simulations, "lasalle-simulation")
         self.verify_pool = Pool(limits.concurrent_verifications, "lasalle-verification")
         self.certificates = LRUCache(limits.verify_cache_size)
@@ -214,9 +217,9 @@ class ServerState:
         wall-time limit)."""
         t0 = time.perf_counter()
         try:
-            for name in S.SYSTEMS:
-                req = M.SIMULATE_MODELS[name](system=name, t_final=0.01)
-                s = S.setup(req, self.limits)
+            for name, system in self.registry.systems.items():
+                req = self.models.by_system[name].simulate(system=name, t_final=0.01)
+                s = S.setup(system, req, self.limits)
                 _metrics_raw(simulate(s.plant, s.controller, s.x0, s.t_final, solver=s.solver))
         except Exception:
             log.exception("warm-up failed; the first requests compile the kernels themselves")
@@ -270,7 +273,6 @@ def simulate_response(s: S.Setup) -> dict[str, Any]:
     traj = _simulate(s)
     names = traj.columns[2:]
     data = np.concatenate([traj.x, traj.u, traj.V[..., None]], axis=-1)  # (B, T, k)
-    geometry = S.SYSTEMS[s.system].geometry
     return {
         "system": s.system,
         "solver": traj.solver.describe(),
@@ -282,7 +284,7 @@ def simulate_response(s: S.Setup) -> dict[str, Any]:
         "status": [Status(int(v)).name.lower() for v in traj.status],
         "status_text": [traj.describe_status(b) for b in range(traj.n_runs)],
         "t_end": traj.t_end.tolist(),
-        "geometry": None if geometry is None else geometry(traj.plant, traj.x),
+        "geometry": S.geometry(traj.plant, traj.x),
     }
 
 
@@ -314,26 +316,24 @@ def verify_response(system: str, plant: Any, controller: Any) -> dict[str, Any]:
     }
 
 
-def sweep_response(req: Any, limits: Limits) -> dict[str, Any]:
+def sweep_response(system: Any, req: Any, limits: Limits) -> dict[str, Any]:
     """Metrics of every cell of the grid ``req.y.values x req.x.values``."""
     nx, ny = len(req.x.values), len(req.y.values)
     if nx * ny > limits.max_sweep_cells:
         raise LimitError(f"y.values x x.values give a gain map of {ny} x {nx} = {nx * ny} cells; the server "
                          f"allows at most {limits.max_sweep_cells}", "x.values")
-    base = S.setup(req, limits)
+    base = S.setup(system, req, limits)
     if base.x0.shape[0] != 1:
         raise InputError("a gain map simulates one run a cell: give each initial-condition field of params "
                          f"one vector; got {base.x0.shape[0]} runs", "params")
     plants, controllers, x0 = [], [], []
     for yv in req.y.values:
         for xv in req.x.values:
-            p = S.sweep_value(req.params, req.x, xv, "x")
-            p = S.sweep_value(p, req.y, yv, "y")
+            p = S.sweep_value(system, req.params, req.x, xv, "x")
+            p = S.sweep_value(system, p, req.y, yv, "y")
             try:
-                plant, controller = S.build_system(req.system, p)
-                cell_x0 = S.cli.initial_states(S.SYSTEMS[req.system].initial(p))
-            except S.cli.CliError as e:
-                raise S.translate(e) from None
+                plant, controller = S.build_system(system, p)
+                cell_x0 = S.initial_states(system, p)
             except InputError as e:
                 raise InputError(f"at x = {xv:g}, y = {yv:g}: {e}", e.field) from None
             plants.append(plant)
@@ -367,7 +367,7 @@ def certificate_key(system: str, plant: Any, controller: Any) -> tuple[Any, ...]
 # ---------------------------------------------------------------------------------------------
 # The app
 # ---------------------------------------------------------------------------------------------
-def _field(loc: tuple[Any, ...]) -> str:
+def _field(loc: tuple[Any, ...], systems: Any = ()) -> str:
     """A validation error's location as a dotted request field (``params.q0[1]``)."""
     parts: list[str] = []
     for p in loc[1:] if loc and loc[0] == "body" else loc:
@@ -377,7 +377,7 @@ def _field(loc: tuple[Any, ...]) -> str:
             parts[-1] += f"[{p}]"
         elif isinstance(p, str) and p.isidentifier():
             parts.append(p)
-        elif isinstance(p, str) and p in S.SYSTEMS and not parts:
+        elif isinstance(p, str) and p in systems and not parts:
             continue  # the discriminator's tag
         else:
             break
@@ -390,7 +390,7 @@ def _error(status: int, message: str, field: str | None = None, detail: list[dic
     return JSONResponse(body, status_code=status, headers=headers)
 
 
-def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
+def create_app(limits: Limits | None = None, *, warm: bool = True, registry: Registry | None = None) -> FastAPI:
     """The ``lasalle serve`` application.
 
     Parameters
@@ -401,6 +401,10 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
     warm : bool
         Load the kernels in the background at start-up (requests wait for it); False starts
         cold, so that the first request of each system compiles (tests that need no warm-up).
+    registry : Registry, optional
+        The systems served (default: :func:`lasalle.declare.registry.discover`, lasalle's own,
+        the installed packages' and ``LASALLE_SYSTEMS``).  Requests choose among them by name;
+        the API never loads code.
 
     Returns
     -------
@@ -409,7 +413,9 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
         lives in ``app.state.lasalle``, one per app.
     """
     limits = Limits() if limits is None else limits
-    state = ServerState(limits, warm)
+    registry = discover() if registry is None else registry
+    models = M.build_models(registry)
+    state = ServerState(limits, warm, registry, models)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -426,6 +432,12 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
         redoc_url=None,
     )
     app.state.lasalle = state
+
+    from .guard import BodyLimit, InternalErrors
+
+    # innermost middleware (registered first): the body's bytes are counted as FastAPI reads them,
+    # chunked or not, and 413 is answered at the limit
+    app.add_middleware(BodyLimit, max_body_bytes=limits.max_body_bytes)
 
     @app.middleware("http")
     async def body_limit_and_timing(request: Request, call_next: Any) -> Any:
@@ -444,12 +456,17 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
         response.headers["Server-Timing"] = f"app;dur={(time.perf_counter() - t0) * 1e3:.2f}"
         return response
 
+    # outermost: every error no handler takes is answered as a JSON 500 on a connection that
+    # stays open (the other guards are registered above)
+    app.add_middleware(InternalErrors)
+
     @app.exception_handler(RequestValidationError)
     async def on_validation(request: Request, exc: RequestValidationError) -> JSONResponse:
         detail = []
         for e in exc.errors():
             kind = str(e.get("type", ""))
-            field = "system" if kind.startswith("union_tag") else _field(tuple(e.get("loc", ())))
+            field = "system" if kind.startswith("union_tag") or kind == "literal_error" and tuple(
+                e.get("loc", ()))[-1:] == ("system",) else _field(tuple(e.get("loc", ())), registry.systems)
             detail.append({"field": field, "message": str(e.get("msg", "")), "type": str(e.get("type", ""))})
         first = detail[0] if detail else {"field": "", "message": "invalid request"}
         where = first["field"] or "body"
@@ -496,7 +513,7 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
         from ..sim import Dopri5
 
         return M.SystemsResponse(
-            systems=S.system_info(),
+            systems=S.system_info(registry),
             limits=M.LimitsOut(
                 max_runs=limits.max_runs, max_points=limits.max_points, max_steps=limits.max_steps,
                 max_sweep_cells=limits.max_sweep_cells, wall_time_s=limits.wall_time_s,
@@ -507,20 +524,18 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
             solver_defaults={"rtol": Dopri5().rtol, "atol": Dopri5().atol},
         )
 
-    @app.post("/api/simulate", response_model=M.SimulateResponse, responses=_ERRORS, tags=["simulate"])
-    async def api_simulate(req: M.SimulateRequest) -> Any:
-        """Simulate one system; every field left out takes the CLI's default."""
+    async def api_simulate(req: Any) -> Any:
+        """Simulate one system; every field left out takes the declared default."""
         await state.wait_ready()
         state.sim_pool.check()
-        s = S.setup(req, limits)
+        s = S.setup(registry[req.system], req, limits)
         body = await state.sim_pool.run(lambda: _encode(M.SimulateResponse, simulate_response(s)),
                                         limits.wall_time_s, "simulation")
         return Response(body, media_type="application/json")
 
-    @app.post("/api/verify", response_model=M.VerifyResponse, responses=_ERRORS, tags=["verify"])
-    async def api_verify(req: M.VerifyRequest) -> Any:
+    async def api_verify(req: Any) -> Any:
         """Certify the design: proven, refuted (with a counterexample) or unknown."""
-        plant, controller = S.build_system(req.system, req.params)
+        plant, controller = S.build_system(registry[req.system], req.params)
         key = certificate_key(req.system, plant, controller)
         hit = state.certificates.get(key)
         if hit is not None:
@@ -535,15 +550,27 @@ def create_app(limits: Limits | None = None, *, warm: bool = True) -> FastAPI:
         out = await state.verify_pool.run(job, limits.verify_wall_time_s, "verification")
         return {**out, "cached": False}
 
-    @app.post("/api/sweep", response_model=M.SweepResponse, responses=_ERRORS, tags=["sweep"])
-    async def api_sweep(req: M.SweepRequest) -> Any:
+    async def api_sweep(req: Any) -> Any:
         """Metrics on a grid over two parameters, one run a cell (the page's gain map)."""
         await state.wait_ready()
         state.sim_pool.check()
+        system = registry[req.system]
+        if req.x.name == req.y.name and req.x.index == req.y.index:
+            raise InputError(f"y.name and y.index repeat the x axis ({req.x.name}"
+                             f"{'' if req.x.index is None else f'[{req.x.index}]'}); sweep two different "
+                             "parameters", "y.name")
         for axis, where in ((req.x, "x"), (req.y, "y")):
-            S.sweep_value(req.params, axis, axis.values[0], where)  # a bad axis is a 422 before any work
-        body = await state.sim_pool.run(lambda: _encode(M.SweepResponse, sweep_response(req, limits)),
+            S.sweep_value(system, req.params, axis, axis.values[0], where)  # a bad axis is a 422 before any work
+        body = await state.sim_pool.run(lambda: _encode(M.SweepResponse, sweep_response(system, req, limits)),
                                         limits.wall_time_s, "gain map")
         return Response(body, media_type="application/json")
+
+    # the request models are built from the declarations, so the routes' annotations are set here
+    for fn, model, path, response, tag in ((api_simulate, models.simulate, "/api/simulate", M.SimulateResponse,
+                                            "simulate"),
+                                           (api_verify, models.verify, "/api/verify", M.VerifyResponse, "verify"),
+                                           (api_sweep, models.sweep, "/api/sweep", M.SweepResponse, "sweep")):
+        fn.__annotations__ = {"req": model, "return": Any}
+        app.post(path, response_model=response, responses=_ERRORS, tags=[tag])(fn)
 
     return app

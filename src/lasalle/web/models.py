@@ -1,7 +1,8 @@
 """The JSON shapes of the web API: pydantic models of every request and response.
 
-Field names are the command-line option names with ``_`` (``--q-ref`` -> ``q_ref``); a field
-left out (or ``null``) takes the CLI's default.  Numbers must be finite (``NaN`` and
+The request models of each system are built from its declaration (:func:`build_models`):
+field names are the command-line option names with ``_`` (``--q-ref`` -> ``q_ref``); a field
+left out (or ``null``) takes the declared default.  Numbers must be finite (``NaN`` and
 ``Infinity``, which Python's JSON reader accepts, are refused).  Unknown fields are refused, so
 that a typo is an error naming the field rather than a silently ignored input.
 
@@ -12,14 +13,24 @@ settling time) are ``null``.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, create_model
 
-#: A finite number (``NaN`` / ``Infinity`` refused).
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+def _not_a_flag(value: Any) -> Any:
+    """A JSON boolean is not a number (pydantic would read ``true`` as 1)."""
+    if isinstance(value, bool):
+        raise ValueError("a number is required; got a boolean (true/false)")
+    return value
+
+#: A finite number (``NaN`` / ``Infinity`` and booleans refused).
+Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(_not_a_flag)]
 #: A finite number > 0.
-PositiveFinite = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+PositiveFinite = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(_not_a_flag)]
 #: A JSON number or null (null where the value is not finite).
 MaybeFloat = float | None
 
@@ -42,71 +53,7 @@ class _Strict(BaseModel):
 
 
 # ---------------------------------------------------------------------------------------------
-# System parameters (plant and controller), then with the initial state
-# ---------------------------------------------------------------------------------------------
-class TwoLinkSystem(_Strict):
-    """Two-link arm under ``u = g(q) - Kp (q - q_ref) - k1 tanh(dq)``."""
-
-    kp: _vec(2, "diagonal of Kp, Kp11 Kp22 [N m/rad]") | None = None
-    k1: Finite | None = Field(None, description="damping-injection gain on tanh(dq) [N m]")
-    q_ref: _vec(2, "set point q1 q2 [rad]") | None = None
-    damping: Finite | None = Field(None, description="viscous joint damping D, times I [N m s/rad]")
-    m1: Finite | None = Field(None, description="mass at the end of link 1 [kg]")
-    m2: Finite | None = Field(None, description="mass at the end of link 2 [kg]")
-    l1: Finite | None = Field(None, description="length of link 1 [m]")
-    l2: Finite | None = Field(None, description="length of link 2 [m]")
-    g: Finite | None = Field(None, description="gravity [m/s^2]")
-
-
-class TwoLinkParams(TwoLinkSystem):
-    """Two-link arm parameters with the initial state."""
-
-    q0: _ic(2, "joint angles q(0) [rad]") | None = None
-    dq0: _ic(2, "joint rates dq(0) [rad/s]") | None = None
-
-
-class ScalarArmSystem(_Strict):
-    """Scalar arm with an integrator under backstepping."""
-
-    law: Literal["report", "lyapunov"] | None = Field(None, description="torque-rate law")
-    k: Finite | None = Field(None, description="gain on z = xi - k0 of law lyapunov [1/s]")
-    q_ref: Finite | None = Field(None, description="set point [rad]")
-    p1: Finite | None = Field(None, description="inertia coefficient p1 [kg m^2]")
-    p3: Finite | None = Field(None, description="inertia coefficient p3 [kg m^2]")
-
-
-class ScalarArmParams(ScalarArmSystem):
-    """Scalar arm parameters with the initial state."""
-
-    q0: _ic(1, "angle q(0) [rad]") | None = None
-    dq0: _ic(1, "rate dq(0) [rad/s]") | None = None
-    xi0: _ic(1, "actuator torque xi(0) [N m]") | None = None
-
-
-class RigidBodySystem(_Strict):
-    """Rigid-body attitude under passivity feedback."""
-
-    k1: Finite | None = Field(None, description="weight of W = k1 ln(1 + rho^T rho) [N m]")
-    k2: Finite | None = Field(None, description="rate-damping gain on tanh(omega) [N m]")
-    attitude_law: Literal["derived", "report-closed-form"] | None = Field(None, description="feedback law")
-    kinematics: Literal["report", "gibbs", "mrp"] | None = Field(None, description="attitude parameter set")
-    shadow: bool | None = Field(None, description="MRP shadow-set switching (kinematics mrp only)")
-    j: _vec(9, "inertia J, row by row [kg m^2]") | None = None
-
-
-#: The plant-and-controller model of each system.
-SYSTEM_MODELS = {"two-link": TwoLinkSystem, "scalar-arm": ScalarArmSystem, "rigid-body": RigidBodySystem}
-
-
-class RigidBodyParams(RigidBodySystem):
-    """Rigid-body parameters with the initial state."""
-
-    rho0: _ic(3, "attitude parameters rho(0) [-]") | None = None
-    omega0: _ic(3, "body rate omega(0) [rad/s]") | None = None
-
-
-# ---------------------------------------------------------------------------------------------
-# Requests
+# Requests: the integration options, and per system models built from its declaration
 # ---------------------------------------------------------------------------------------------
 class _Integration(_Strict):
     """The options every system shares (``lasalle simulate``'s integration options)."""
@@ -118,47 +65,6 @@ class _Integration(_Strict):
     atol: Finite | None = Field(None, description="dopri5 absolute tolerance")
     sample_period: Finite | None = Field(None, description="digital controller period, zero-order hold [s]")
     t_step: Finite | None = Field(None, description="output spacing [s]")
-
-
-class TwoLinkSimulate(_Integration):
-    system: Literal["two-link"]
-    params: TwoLinkParams = Field(default_factory=TwoLinkParams)
-
-
-class ScalarArmSimulate(_Integration):
-    system: Literal["scalar-arm"]
-    params: ScalarArmParams = Field(default_factory=ScalarArmParams)
-
-
-class RigidBodySimulate(_Integration):
-    system: Literal["rigid-body"]
-    params: RigidBodyParams = Field(default_factory=RigidBodyParams)
-
-
-SimulateRequest = Annotated[
-    TwoLinkSimulate | ScalarArmSimulate | RigidBodySimulate, Field(discriminator="system")
-]
-
-#: The simulate request model of each system.
-SIMULATE_MODELS = {"two-link": TwoLinkSimulate, "scalar-arm": ScalarArmSimulate, "rigid-body": RigidBodySimulate}
-
-
-class TwoLinkVerify(_Strict):
-    system: Literal["two-link"]
-    params: TwoLinkSystem = Field(default_factory=TwoLinkSystem)
-
-
-class ScalarArmVerify(_Strict):
-    system: Literal["scalar-arm"]
-    params: ScalarArmSystem = Field(default_factory=ScalarArmSystem)
-
-
-class RigidBodyVerify(_Strict):
-    system: Literal["rigid-body"]
-    params: RigidBodySystem = Field(default_factory=RigidBodySystem)
-
-
-VerifyRequest = Annotated[TwoLinkVerify | ScalarArmVerify | RigidBodyVerify, Field(discriminator="system")]
 
 
 class SweepAxis(_Strict):
@@ -176,22 +82,82 @@ class _Sweep(_Integration):
     y: SweepAxis
 
 
-class TwoLinkSweep(_Sweep):
-    system: Literal["two-link"]
-    params: TwoLinkParams = Field(default_factory=TwoLinkParams)
+def _camel(name: str) -> str:
+    return "".join(part[:1].upper() + part[1:] for part in name.replace("_", "-").split("-") if part) or "System"
 
 
-class ScalarArmSweep(_Sweep):
-    system: Literal["scalar-arm"]
-    params: ScalarArmParams = Field(default_factory=ScalarArmParams)
+def _edge_field(o: Any) -> tuple[Any, Any]:
+    """The pydantic field of one edge option (None: the declared default)."""
+    unit = f" [{o.unit}]" if o.unit else ""
+    doc = f"{o.doc or o.label}{unit}; default {o.default!r}"
+    if o.kind == "number":
+        return Finite | None, Field(None, description=doc)
+    if o.kind == "vector":
+        return _vec(o.size, f"{o.doc or o.label}, {o.meaning}") | None, None
+    if o.kind == "choice":
+        return Literal[tuple(o.choices)] | None, Field(None, description=doc)  # type: ignore[misc]
+    if o.kind == "flag":
+        req = ", ".join(f"{k} {v}" for k, v in o.requires.items())
+        return bool | None, Field(None, description=doc + (f" ({req} only)" if req else ""))
+    return _ic(o.size, f"{o.label}: {o.meaning}") | None, None
 
 
-class RigidBodySweep(_Sweep):
-    system: Literal["rigid-body"]
-    params: RigidBodyParams = Field(default_factory=RigidBodyParams)
+@dataclass(frozen=True)
+class SystemModels:
+    """The request models of one system: its parameters, with the initial state, and the requests."""
+
+    system: type[BaseModel]  #: plant and controller parameters (verify)
+    params: type[BaseModel]  #: with the initial-condition fields (simulate, sweep)
+    simulate: type[BaseModel]
+    verify: type[BaseModel]
+    sweep: type[BaseModel]
 
 
-SweepRequest = Annotated[TwoLinkSweep | ScalarArmSweep | RigidBodySweep, Field(discriminator="system")]
+@dataclass(frozen=True)
+class Models:
+    """Every system's request models and the unions the API's routes take."""
+
+    by_system: Mapping[str, SystemModels]
+    simulate: Any
+    verify: Any
+    sweep: Any
+
+
+def build_models(registry: Any) -> Models:
+    """The request models of every system of ``registry``, from their declarations.
+
+    Field names are the command-line option names with ``_``; a field left out (or null) takes
+    the declared default; unknown fields are refused.
+    """
+    from ..declare.edge import edge_options
+
+    out: dict[str, SystemModels] = {}
+    for name, system in registry.systems.items():
+        camel = _camel(name)
+        opts = edge_options(system)
+        own = {o.field: _edge_field(o) for o in opts if o.kind != "initial"}
+        initial = {o.field: _edge_field(o) for o in opts if o.kind == "initial"}
+        doc = system.title()
+        sys_model = create_model(f"{camel}System", __base__=_Strict, __doc__=doc, **own)
+        params = create_model(f"{camel}Params", __base__=sys_model, __doc__=f"{doc}, with the initial state",
+                              **initial)
+        tag = Literal[name]  # type: ignore[valid-type]
+        simulate = create_model(f"{camel}Simulate", __base__=_Integration, system=(tag, ...),
+                                params=(params, Field(default_factory=params)))
+        verify = create_model(f"{camel}Verify", __base__=_Strict, system=(tag, ...),
+                              params=(sys_model, Field(default_factory=sys_model)))
+        sweep = create_model(f"{camel}Sweep", __base__=_Sweep, system=(tag, ...),
+                             params=(params, Field(default_factory=params)))
+        out[name] = SystemModels(system=sys_model, params=params, simulate=simulate, verify=verify, sweep=sweep)
+
+    def union(kind: str) -> Any:
+        models = [getattr(m, kind) for m in out.values()]
+        if len(models) == 1:
+            return models[0]
+        return Annotated[Union[tuple(models)], Field(discriminator="system")]  # noqa: UP007 - a runtime union
+
+    return Models(by_system=MappingProxyType(out), simulate=union("simulate"), verify=union("verify"),
+                  sweep=union("sweep"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -227,8 +193,9 @@ class SimulateResponse(BaseModel):
     t_end: list[float] = Field(description="time each run reached [s]")
     geometry: dict[str, Any] | None = Field(
         None,
-        description="for the animation: two-link {x1, y1, x2, y2} link ends (B, T) [m]; rigid-body "
-        "{R} body-to-inertial rotation matrices (B, T, 3, 3); null for the scalar arm",
+        description="for the animation, from the plant's drawing: a planar chain {x1, y1, x2, y2, ...} of "
+        "points from the origin (B, T) [m], or a body frame {R}, rotation matrices (B, T, 3, 3); null when "
+        "the plant declares no drawing",
     )
 
 

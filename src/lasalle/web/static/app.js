@@ -444,20 +444,30 @@ function drawFrame(k) {
   const res = app.result;
   const g = res.geometry;
   $("anim-time").textContent = `t = ${fmt(res.t[k])} s`;
-  if (res.system === "two-link") {
-    const x = [0, g.x1[0][k], g.x2[0][k]];
-    const y = [0, g.y1[0][k], g.y2[0][k]];
-    const reach = (app.values.l1 || 0.4) + (app.values.l2 || 0.4);
+  if (g.x1 !== undefined) {
+    // a planar chain from the base (0, 0) through the points x1, y1, x2, y2, ...
+    const n = Object.keys(g).filter((key) => /^x[0-9]+$/.test(key)).length;
+    const x = [0], y = [0];
+    let reach = 0;
+    for (let i = 1; i <= n; i++) {
+      x.push(g[`x${i}`][0][k]);
+      y.push(g[`y${i}`][0][k]);
+      for (let j = 0; j < g[`x${i}`][0].length; j++) {
+        const r = Math.hypot(g[`x${i}`][0][j] || 0, g[`y${i}`][0][j] || 0);
+        if (r > reach) reach = r;
+      }
+    }
+    reach = reach || 1;
+    const tip = n ? [g[`x${n}`][0].slice(0, k + 1), g[`y${n}`][0].slice(0, k + 1)] : [[], []];
     const data = [
-      { x, y, mode: "lines+markers", line: { width: 5, color: "#243447" }, marker: { size: 9 }, name: "arm" },
-      { x: g.x2[0].slice(0, k + 1), y: g.y2[0].slice(0, k + 1), mode: "lines", line: { width: 1, color: "#aab" },
-        name: "tip path" },
+      { x, y, mode: "lines+markers", line: { width: 5, color: "#243447" }, marker: { size: 9 }, name: "links" },
+      { x: tip[0], y: tip[1], mode: "lines", line: { width: 1, color: "#aab" }, name: "tip path" },
     ];
-    const layout = { ...LAYOUT, showlegend: false, title: { text: "two-link arm", font: { size: 13 } },
+    const layout = { ...LAYOUT, showlegend: false, title: { text: app.system.title, font: { size: 13 } },
                      xaxis: { range: [-reach * 1.1, reach * 1.1] },
                      yaxis: { range: [-reach * 1.1, reach * 1.1], scaleanchor: "x" } };
     Plotly.react("plot-anim", data, layout, { displaylogo: false });
-  } else if (res.system === "rigid-body") {
+  } else if (g.R !== undefined) {
     const R = g.R[0][k];
     const colors = ["#d62728", "#2ca02c", "#1f77b4"];
     const data = [0, 1, 2].map((i) => ({
