@@ -574,7 +574,9 @@ def _body_figure(s: Settings, run: Mapping[str, NDArray[np.float64]]) -> Evidenc
 def verdicts_of(s: Settings) -> dict[str, dict[str, Any]]:
     """``lasalle.verify`` of each (set in ``verified_sets``, law) pair at the report's gains.
 
-    Returns ``{set: {law: {"verdict", "V_dot", "counterexample"}}}`` (plain JSON values).
+    Returns ``{set: {law: {"verdict", "V_dot", "counterexample", "conclusion", "argument"}}}`` (plain
+    JSON values; the conclusion and its argument are the stability verdict of the whole
+    Lyapunov / LaSalle argument, :mod:`lasalle.verify.stability`).
     """
     verdicts: dict[str, dict[str, Any]] = {}
     for kind in s.verified_sets:
@@ -586,6 +588,8 @@ def verdicts_of(s: Settings) -> dict[str, dict[str, Any]]:
                 "verdict": cert.verdict.value,
                 "V_dot": str(cert.V_dot),
                 "counterexample": None if cert.counterexample is None else cert.counterexample.to_json(),
+                "conclusion": cert.conclusion,
+                "argument": cert.argument,
             }
     return verdicts
 
@@ -1170,10 +1174,14 @@ def _compute(s: Settings, progress: Progress, values: dict[str, Any], claims: li
             + "; ".join(f"{k}: " + ", ".join(f"{law} {v['verdict']}" for law, v in d.items()) for k, d in verdicts.items())
             + (f" (the closed form is proven for: {', '.join(proven_cf) or 'no set'}; refuted for: {', '.join(refuted)})"
                if refuted else "")
+            + ". The stability conclusion (V positive definite, radially unbounded, LaSalle's invariance step): "
+            + "; ".join(f"{k}: " + ", ".join(f"{law} {v['conclusion']}" for law, v in d.items()) for k, d in verdicts.items())
+            + f" (report set, derived law: {verdicts.get('report', {}).get(AttitudeLaw.DERIVED.value, {}).get('argument', '')})"
             + f". Dopri5 rtol {s.rtol:g}, horizon {s.settling_horizon:g} s."
         ),
         holds=all(v is not None for v in st.values()) and all(
-            v["verdict"] == "proven" for d in verdicts.values() for law, v in d.items() if law == AttitudeLaw.DERIVED.value
+            v["verdict"] == "proven" and v["conclusion"] != "not shown"
+            for d in verdicts.values() for law, v in d.items() if law == AttitudeLaw.DERIVED.value
         ),
         evidence=(ev_s.name,),
     ))

@@ -174,17 +174,18 @@ def derive() -> Derivation:
     """
     import sympy as sp
 
-    from ..controllers import backstepping as bs
-    from ..plants import scalar_arm as sa
+    from ..systems import scalar_arm as sa
     from ..verify._sym import symbolic
 
+    bs = sa
     q, dq, xi, z, tau = sp.symbols("q dq xi z tau", real=True)
     p1, p3, k = sp.symbols("p1 p3 k", positive=True)
     qr = sp.Symbol("q_r", real=True)
     M, E = sp.Symbol("m", positive=True), sp.Symbol("e", real=True)
-    pp = [p1, p3]
-    pc = {law: [sp.Integer(0 if law is BacksteppingLaw.REPORT else 1), k, qr] for law in LAWS}
-    V = symbolic(bs.backstepping_lyapunov)(pp, pc[BacksteppingLaw.REPORT], q, dq, xi)
+    pp = sa.ScalarArm.__values_type__(p1=p1, p3=p3)
+    pc = {law: BacksteppingScalarArm.__values_type__(law=sp.Integer(0 if law is BacksteppingLaw.REPORT else 1), k=k,
+                                                     q_ref=qr) for law in LAWS}
+    V = symbolic(BacksteppingScalarArm.formula("storage"))(pp, pc[BacksteppingLaw.REPORT], (q, dq, xi))
     acc = symbolic(sa.acceleration)(pp, q, dq, xi)
     m = symbolic(sa.mass)(pp, q)
     c = symbolic(sa.coriolis)(pp, q, dq)
@@ -282,10 +283,10 @@ def intended_tau(plant: ScalarArm, controller: BacksteppingScalarArm, x: NDArray
 def _intended_law(plant: ScalarArm, controller: BacksteppingScalarArm):
     """:func:`intended_tau` with the formulas bound once (a right-hand side called thousands of times)."""
     from .._formula import pure
-    from ..controllers import backstepping as bs
-    from ..plants import scalar_arm as sa
+    from ..systems import scalar_arm as sa
 
-    pp, pc = plant.params(), controller.params()
+    bs = sa
+    pp, pc = plant.values(), controller.values()
     mass, k0, k0_dot = pure(sa.mass), pure(bs.virtual_control), pure(bs.virtual_control_rate)
 
     def tau(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -317,9 +318,9 @@ def simulate_intended(s: Settings, t_final: float, t_eval: NDArray[np.float64]) 
     plant, ctrl = s.plant(), s.controller(BacksteppingLaw.REPORT)
     law = _intended_law(plant, ctrl)
     from .._formula import pure
-    from ..plants import scalar_arm as sa
+    from ..systems import scalar_arm as sa
 
-    acc, pp = pure(sa.acceleration), plant.params()
+    acc, pp = pure(sa.acceleration), plant.values()
 
     def f(t, x):
         return np.array([x[1], acc(pp, x[0], x[1], x[2]), law(x)])
@@ -505,6 +506,9 @@ def _compute(s: Settings, plant: ScalarArm, ctrl: dict, pending: Future, progres
     certs = pending.result()
     v["report_law_verdict"] = certs[BacksteppingLaw.REPORT].verdict.value
     v["lyapunov_law_verdict"] = certs[BacksteppingLaw.LYAPUNOV].verdict.value
+    v["stability"] = {law.value: {"conclusion": certs[law].conclusion, "argument": certs[law].argument,
+                                  "V_positive": certs[law].V_positive, "invariance": certs[law].invariance}
+                      for law in LAWS}
     cx = certs[BacksteppingLaw.REPORT].counterexample
     v["report_law_counterexample"] = None if cx is None else {"x": list(cx.x), "V1_dot": cx.V_dot}
     progress("scalar arm: V1 along runs")
@@ -579,6 +583,17 @@ def _claims(s: Settings, v: dict[str, Any], h: float) -> tuple[Claim, ...]:
         ),
         holds=v["report_law_verdict"] == "proven",
         evidence=("scalar_arm_V1_dot_sign_map", "scalar_arm_V1"),
+    ))
+    st = v["stability"]
+    c.append(Claim(
+        section=SECTION,
+        report="\"... and hence ensures Lyapunov stability\" (II.B, the printed law)",
+        measured=(
+            f"lasalle.verify's conclusion for the printed law: {st[R]['conclusion']} ({st[R]['argument']}). For the "
+            f"Lyapunov-derived law (k = {s.k:g}): {st[Ly]['conclusion']} ({st[Ly]['argument']})"
+        ),
+        holds=st[R]["conclusion"] != "not shown",
+        evidence=("scalar_arm_V1_dot_sign_map",),
     ))
     c.append(Claim(
         section=SECTION,

@@ -720,6 +720,14 @@ def compute(settings: Settings | None = None, progress: Progress = no_progress) 
     v["settling_time_initial_states_report_loop"] = [_finite(x) for x in st_many_semi]
     v["all_initial_states_settle"] = bool(np.all(np.isfinite(st_many)))
 
+    # --- the stability argument of I.B: passive, zero-state observable, damping injection ------
+    from ..verify import verify
+
+    cert = verify(plant, s.controller(s.k1_nominal), region=None)
+    v["stability"] = {"conclusion": cert.conclusion, "argument": cert.argument, "V_positive": cert.V_positive,
+                      "V_radially_unbounded": cert.V_radially_unbounded, "invariance": cert.invariance,
+                      "invariance_chain": list(cert.stability.invariance.chain) if cert.stability else []}
+
     # --- claims -----------------------------------------------------------------------------
     claims = _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_many_semi)
     evidence = (
@@ -843,6 +851,19 @@ def _claims(s, v, h_exp, h_semi, acc_m, semi_m, ver_acc, ver_dig, st_many, st_ma
             f"{h:.4g} s: {int(np.sum(np.isfinite(st_many_semi)))} of {n} settle"
         ),
         holds=bool(np.all(np.isfinite(st_many))),
+        evidence=("two_link_initial_states_error",),
+    ))
+    st = v["stability"]
+    c.append(Claim(
+        section=SECTION,
+        report="the modified dynamics are passive with y = e_dot and (nu, y) zero-state observable, so nu = "
+        "-k1 tanh(e_dot) makes q track the constant q_r (I.B)",
+        measured=(
+            f"lasalle.verify at k1 = {s.k1_nominal:g}: {st['conclusion']}. {st['argument']} Invariance chain: "
+            + " => ".join(st["invariance_chain"]) if st["invariance_chain"] else
+            f"lasalle.verify at k1 = {s.k1_nominal:g}: {st['conclusion']}. {st['argument']}"
+        ),
+        holds=st["conclusion"] == "globally asymptotically stable",
         evidence=("two_link_initial_states_error",),
     ))
     c.append(Claim(

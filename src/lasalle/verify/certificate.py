@@ -316,6 +316,10 @@ class Certificate:
         The two states of the 2-D slice drawn by :func:`lasalle.plots.region.plot_region`.
     denominator : sympy.Expr or 1
         ``V_dot = sum(terms)``, each term a numerator term over this common denominator.
+    stability : StabilityReport or None
+        The rest of the stability argument (:mod:`lasalle.verify.stability`): V positive
+        definite and radially unbounded, LaSalle's invariance step, the rigorous box proof, the
+        certified level set and the conclusion; None when ``verify(premises=False)``.
     """
 
     system: str
@@ -333,11 +337,51 @@ class Certificate:
     equilibrium: tuple[float, ...]
     slice: tuple[int, int] = (0, 1)  #: two state indices for the figure of the region estimate
     denominator: Any = 1  #: the common denominator D > 0 of the terms (1 when V_dot is a sum)
+    stability: Any = None  #: StabilityReport (lasalle.verify.stability), or None
 
     @property
     def proven(self) -> bool:
-        """``verdict is Verdict.PROVEN``."""
+        """``verdict is Verdict.PROVEN`` (V_dot <= 0, globally or on the box: see :attr:`scope`)."""
         return self.verdict is Verdict.PROVEN
+
+    @property
+    def scope(self) -> str | None:
+        """``"global"`` or ``"box"`` for a proven verdict (None otherwise, or without premises)."""
+        if self.stability is not None:
+            return self.stability.scope
+        return "global" if self.proven else None
+
+    @property
+    def conclusion(self) -> str:
+        """``globally asymptotically stable``, ``asymptotically stable on {V <= c}``,
+        ``asymptotically stable``, ``stable`` or ``not shown``."""
+        return "not shown" if self.stability is None else self.stability.conclusion.value
+
+    @property
+    def argument(self) -> str:
+        """The sentence a textbook would write for the conclusion, naming the theorem and each premise."""
+        return "the premises were not checked (verify(premises=False))" if self.stability is None else \
+            self.stability.stability.argument
+
+    @property
+    def asymptotically_stable(self) -> bool:
+        """Asymptotic stability shown, globally or on a certified region ``{V <= c}``."""
+        return self.stability is not None and self.stability.asymptotically_stable
+
+    @property
+    def V_positive(self) -> str:
+        """``proven`` / ``refuted`` / ``unknown``: V(x*) = 0 and V > 0 elsewhere."""
+        return "unknown" if self.stability is None else self.stability.positivity.status.value
+
+    @property
+    def V_radially_unbounded(self) -> str:
+        """``proven`` / ``refuted`` / ``unknown`` (needed for a global conclusion)."""
+        return "unknown" if self.stability is None else self.stability.radial.status.value
+
+    @property
+    def invariance(self) -> str:
+        """LaSalle's step: ``proven``, ``refuted``, ``unknown`` or ``not needed``."""
+        return "unknown" if self.stability is None else self.stability.invariance_status
 
     def numeric(self, expr: sp.Expr) -> sp.Expr:
         """``expr`` with the symbolic gains replaced by their values."""
@@ -388,5 +432,15 @@ class Certificate:
                 "seed": self.search.seed,
                 "digits": self.search.digits,
             },
-            "region": None if self.region is None else self.region.to_json(),
+            "region": None if self.region is None else {"method": "sampled", **self.region.to_json()},
+            **(self.stability.to_json() if self.stability is not None else {
+                "scope": self.scope, "V_positive": "unknown", "V_counterexample": None,
+                "V_radially_unbounded": "unknown", "invariance": "unknown", "conclusion": "not shown",
+                "argument": self.argument}),
         }
+
+    def _repr_html_(self) -> str:
+        """A compact table for notebooks: the verdict, the premises, V and V_dot."""
+        from .._html import certificate_html
+
+        return certificate_html(self)

@@ -8,7 +8,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ParameterError
-from .certificate import Box, Certificate, Evidence, RegionOptions, Search, Term, Verdict, numpy_function
+from .certificate import (
+    Box,
+    Certificate,
+    Counterexample,
+    Evidence,
+    RegionOptions,
+    Search,
+    Term,
+    Verdict,
+    numpy_function,
+)
 
 if TYPE_CHECKING:
     import sympy as sp
@@ -28,6 +38,7 @@ def verify(
     box: Box | Mapping[str, tuple[float, float]] | None = None,
     search: Search = _DEFAULT_SEARCH,
     region: RegionOptions | None = _DEFAULT_REGION,
+    premises: bool = True,
 ) -> Certificate:
     """Check symbolically that the controller's V decreases along the closed loop.
 
@@ -52,6 +63,11 @@ def verify(
         Sampler size, local starts, seed and digits of the refutation search.
     region : RegionOptions or None
         Sampling of the region-of-attraction estimate; None skips it.
+    premises : bool
+        Also establish the rest of the stability argument (default True): V positive definite
+        and radially unbounded, LaSalle's invariance step, a rigorous proof of V_dot <= 0 on the
+        box where the term rules stop, a certified level set, and the conclusion
+        (:mod:`lasalle.verify.stability`).  False checks V_dot only (faster).
 
     Returns
     -------
@@ -109,8 +125,27 @@ def verify(
     else:
         counterexample = find_counterexample(loop.states, V_dot_num, V_num, the_box, search)
         verdict = Verdict.REFUTED if counterexample is not None else Verdict.UNKNOWN
+    report = None
+    if premises:
+        from .stability import assess
+
+        aux = {ch.new: ch.inverse for ch in loop.coordinates}
+        # the rate in the coordinates its proof used (``-dq**2 - k*z**2``), the coordinates as aux
+        rate = dec.expr if change is not None and dec.proven else V_dot
+        report = assess(loop.states, loop.f, loop.V, rate, loop.equilibrium, the_box, loop.gains,
+                        proven_globally=dec.proven, refuted=counterexample is not None, aux=aux)
+        bp = report.box_proof
+        if bp is not None and bp.status.value == "proven":
+            verdict = Verdict.PROVEN  # on the box: scope "box"
+        elif bp is not None and bp.status.value == "refuted" and bp.counterexample is not None:
+            w = bp.counterexample
+            Vfn = numpy_function(loop.states, V_num)
+            counterexample = Counterexample(x=tuple(w.x), V_dot=float(w.value), V_dot_digits=f"{w.value!r} "
+                                            f"(enclosed in [{w.enclosure[0]!r}, {w.enclosure[1]!r}] at {w.bits} bits)",
+                                            V=float(Vfn(np.array(w.x))))
+            verdict = Verdict.REFUTED
     estimate = None
-    if not dec.proven and region is not None:
+    if verdict is not Verdict.PROVEN and region is not None:
         estimate, local = estimate_region(loop.states, V_num, V_dot_num, loop.equilibrium, the_box, region)
         evidence.append(local)
     return Certificate(
@@ -129,6 +164,7 @@ def verify(
         equilibrium=loop.equilibrium,
         slice=loop.slice,
         denominator=denominator,
+        stability=report,
     )
 
 

@@ -312,6 +312,8 @@ def verify_response(system: str, plant: Any, controller: Any) -> dict[str, Any]:
         "V": str(cert.V),
         "V_dot": str(cert.V_dot),
         "counterexample": None if cx is None else {"x": list(cx.x), "V_dot": cx.V_dot, "V": cx.V},
+        "conclusion": cert.conclusion,
+        "argument": cert.argument,
         "certificate": cert.to_json(),
     }
 

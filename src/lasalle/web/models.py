@@ -213,6 +213,9 @@ class VerifyResponse(BaseModel):
     V: str
     V_dot: str
     counterexample: CounterexampleOut | None
+    conclusion: str = Field(description="globally asymptotically stable, asymptotically stable on {V <= c}, "
+                            "asymptotically stable, stable or not shown")
+    argument: str = Field(description="the textbook sentence for the conclusion: the theorem and each premise")
     cached: bool = Field(description="true when served from the app's certificate cache")
     certificate: dict[str, Any] = Field(description="Certificate.to_json() (docs/verify.md)")
 

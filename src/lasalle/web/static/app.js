@@ -341,6 +341,27 @@ async function runVerify() {
   $("counterexample").textContent = c.counterexample
     ? `counterexample x = (${c.counterexample.x.map(fmt).join(", ")}): V̇ = ${fmt(c.counterexample.V_dot)} > 0`
     : "";
+  const j = c.certificate || {};
+  const rows = [
+    ["V̇ ≤ 0", c.verdict + (j.scope ? ` (${j.scope})` : "")],
+    ["V positive definite", (j.V_positive || "-") + (j.V_positive_scope ? ` (${j.V_positive_scope})` : "")],
+    ["V radially unbounded", j.V_radially_unbounded || "-"],
+    ["invariance (LaSalle)", j.invariance || "-"],
+  ];
+  const body = $("premises").querySelector("tbody");
+  body.innerHTML = "";
+  for (const [name, value] of rows) {
+    const tr = document.createElement("tr");
+    const a = document.createElement("th");
+    const b = document.createElement("td");
+    a.textContent = name;
+    b.textContent = value;
+    b.className = value.split(" ")[0];
+    tr.append(a, b);
+    body.appendChild(tr);
+  }
+  $("conclusion").textContent = c.conclusion || j.conclusion || "-";
+  $("argument").textContent = c.argument || j.argument || "";
   document.body.dataset.verifySeq = String(seq);
 }
 
