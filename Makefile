@@ -48,3 +48,16 @@ bench: $(BENCH_STAMP)
 
 clean:
 	rm -rf report/ .pytest_cache/
+
+# The documentation site (mkdocs + Material + mkdocstrings; mkdocs.yml): docs/*.md and the API
+# reference generated from the docstrings, into site/ (open site/index.html; no network needed).
+# --strict: a broken link or a public name without a docstring fails the build.
+DOCS_STAMP := $(VENV)/.lasalle-docs-installed
+
+$(DOCS_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -e ".[docs]"
+	touch $@
+
+.PHONY: docs
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict

@@ -176,13 +176,17 @@ class Trajectory:
     def to_csv(self, path: str | Path) -> Path:
         """Write the finite rows as CSV with :attr:`columns` as header; return the path.
 
-        Rows after a run stopped are left out, so the file never holds NaN.
+        Rows after a run stopped are left out, so the file never holds NaN.  The file appears
+        whole or not at all: it is written beside ``path`` and renamed into place, so that a
+        failure or a kill mid-write leaves the previous file intact.
         """
+        from .._atomic import atomic_path
+
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         data = self.table()
         fmt = ["%d"] + ["%.10g"] * (data.shape[1] - 1)
-        np.savetxt(path, data, delimiter=",", header=",".join(self.columns), comments="", fmt=fmt)
+        with atomic_path(path) as tmp:  # the old file stays whole until the new one is
+            np.savetxt(tmp, data, delimiter=",", header=",".join(self.columns), comments="", fmt=fmt)
         return path
 
     def describe_status(self, run: int) -> str:
@@ -191,3 +195,23 @@ class Trajectory:
         if st is Status.OK:
             return "ok"
         return f"{st.name.lower().replace('_', ' ')} at t = {self.t_end[run]:.6g} s"
+
+    def to_xarray(self) -> Any:
+        """The runs as an :class:`xarray.Dataset`: dimensions ``run`` and ``time``, one variable per
+        state, input and ``V`` with ``units`` attributes, per-run parameters as coordinates
+        (see :mod:`lasalle.sim.labelled`)."""
+        from .labelled import to_xarray
+
+        return to_xarray(self)
+
+    def to_dataframe(self) -> Any:
+        """The finite rows as a long :class:`pandas.DataFrame` with the CSV's :attr:`columns`."""
+        from .labelled import to_dataframe
+
+        return to_dataframe(self)
+
+    def _repr_html_(self) -> str:
+        """A compact table for notebooks: the runs, their status and metrics."""
+        from .._html import trajectory_html
+
+        return trajectory_html(self)
