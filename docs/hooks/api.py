@@ -40,17 +40,8 @@ MODULES = {
 }
 
 
-#: Warnings that the build does not count (found when the site was set up; remove an entry when
-#: its source is fixed): the missing docstrings, and a unit written ``[0, 1] [-]``, which
-#: Markdown reads as a reference link to ``-``.
-KNOWN_GAPS = frozenset({
-    "lasalle API: lasalle.sweep.ICGrid.shape has no docstring",
-    "lasalle API: lasalle.sweep.ChunkPlan.n_runs has no docstring",
-    "lasalle API: lasalle.sweep.ChunkPlan.n_chunks has no docstring",
-    "lasalle API: lasalle.sweep.ChunkPlan.region_shape has no docstring",
-    ("api/lasalle.md: from {src}/lasalle/metrics.py:502: (lasalle.chattering_index) Could not find cross-reference "
-     "target '-'"),
-})
+#: Warnings that the build does not count (remove an entry when its source is fixed): none left.
+KNOWN_GAPS: frozenset[str] = frozenset()
 
 
 class _KnownGaps(logging.Filter):

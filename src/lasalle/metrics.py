@@ -527,7 +527,7 @@ def chattering_index(traj: Trajectory, *, grid: ArrayLike | None = None) -> NDAr
     Returns
     -------
     (B,) array
-        Fractions in [0, 1] [-]; 0 for a run with fewer than 3 valid grid points.
+        Fractions from 0 to 1 (dimensionless); 0 for a run with fewer than 3 valid grid points.
 
     Raises
     ------

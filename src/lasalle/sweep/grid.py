@@ -337,6 +337,7 @@ class ICGrid:
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """The grid's shape: one length per axis, in order."""
         return tuple(len(a) for a in self.axes)
 
     def states(self, plant: Any, index: NDArray[np.int64]) -> NDArray[np.float64]:

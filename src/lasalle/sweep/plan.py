@@ -48,6 +48,7 @@ class ChunkPlan:
 
     @property
     def n_runs(self) -> int:
+        """Runs in the whole sweep (the product of the shape)."""
         return math.prod(self.shape)
 
     @property
@@ -72,6 +73,7 @@ class ChunkPlan:
 
     @property
     def n_chunks(self) -> int:
+        """Chunks in the whole sweep (the product of the block counts)."""
         return math.prod(self.blocks)
 
     def region(self, chunk: int) -> tuple[slice, ...]:
@@ -90,6 +92,7 @@ class ChunkPlan:
         )
 
     def region_shape(self, chunk: int) -> tuple[int, ...]:
+        """The shape of chunk ``chunk``'s region of the grid (smaller at the grid's far edges)."""
         return tuple(r.stop - r.start for r in self.region(chunk))
 
     def indices(self, chunk: int) -> NDArray[np.int64]:
