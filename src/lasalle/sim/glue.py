@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import vmath
 from .._formula import jit, source_digest, source_files
 from ..declare.base import Controller, Plant, render
 from ..errors import DeclarationError, IncompatibleSystemError
@@ -205,7 +206,7 @@ def _source(plant_cls: type, controller_cls: type, pf: dict[str, Any], cf: dict[
 
     def inject(name: str, fn: Any) -> str:
         try:
-            injected[name] = jit(fn)
+            injected[name] = jit(fn, namespace=vmath)
         except Exception as e:  # noqa: BLE001 - rebinding a user's formula
             raise DeclarationError(f"cannot compile {getattr(fn, '__qualname__', fn)}: {e}") from None
         return name
