@@ -49,7 +49,7 @@ def source_digest() -> str:
     """SHA-256 of lasalle's sources that compiled code is made from (memoised per process)."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    files = [root / "_formula.py"] + [p for d in COMPILED_PACKAGES for p in (root / d).rglob("*.py")]
+    files = [root / "_formula.py", root / "vmath.py"] + [p for d in COMPILED_PACKAGES for p in (root / d).rglob("*.py")]
     for path in sorted(files):
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
