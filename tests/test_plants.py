@@ -368,13 +368,13 @@ def test_two_link_equality_is_numerical_for_signed_zero():
     """D = 0.0 and D = -0.0 are the same (zero) damping matrix, so the plants must be equal.
 
     ``ScalarArm(p3=0.0) == ScalarArm(p3=-0.0)`` holds (float fields), and value equality of
-    arrays (``np.array_equal``) treats -0.0 == 0.0; ``ArrayFieldsEq`` compares ``tobytes()``,
-    in which the sign bit differs.  KNOWN SRC BUG (src/lasalle/_validate.py, ArrayFieldsEq._key).
+    arrays (``np.array_equal``) treats -0.0 == 0.0; comparing ``tobytes()`` alone would not,
+    in which the sign bit differs (the declarations compare ``(v + 0.0).tobytes()``: lasalle.declare.base).
     """
     assert ScalarArm(p3=0.0) == ScalarArm(p3=-0.0)
     a, b = TwoLinkArm(D=0.0), TwoLinkArm(D=-0.0)
     assert np.array_equal(a.D, b.D)
-    assert a == b, "TwoLinkArm(D=0.0) != TwoLinkArm(D=-0.0): ArrayFieldsEq compares bytes, not values"
+    assert a == b, "TwoLinkArm(D=0.0) != TwoLinkArm(D=-0.0): the key compares bytes, not values"
     assert hash(a) == hash(b)
 
 

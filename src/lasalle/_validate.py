@@ -1,4 +1,5 @@
-"""Argument checks shared by the plants, controllers and solvers (raise, never assert)."""
+"""Argument checks shared by the solvers, the report's settings and the declarations' parameters
+(raise, never assert); the parameters' own rules live in :mod:`lasalle.declare.fields`."""
 
 from __future__ import annotations
 
@@ -51,71 +52,3 @@ def finite_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> NDArray
         raise ParameterError(f"{name} must be finite; got {a.tolist()}")
     a.flags.writeable = False
     return a
-
-
-def square_matrix(name: str, value: ArrayLike, n: int, *, scalar_means_identity: bool = True) -> NDArray[np.float64]:
-    """A read-only ``(n, n)`` matrix; a scalar ``s`` means ``s * I`` when allowed."""
-    a = np.asarray(value, dtype=np.float64) if np.ndim(value) == 0 else value
-    if scalar_means_identity and np.ndim(a) == 0:
-        s = finite_scalar(name, a)
-        a = s * np.eye(n)
-    return finite_array(name, a, (n, n))
-
-
-def spd_matrix(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
-    """A read-only symmetric positive definite ``(n, n)`` matrix (a scalar means ``s * I``).
-
-    Raises
-    ------
-    ParameterError
-        If the matrix is not symmetric (to 1e-12 relative) or an eigenvalue is <= 0.
-    """
-    a = square_matrix(name, value, n)
-    scale = max(1.0, float(np.max(np.abs(a))))
-    if not np.allclose(a, a.T, rtol=0.0, atol=1e-12 * scale):
-        raise ParameterError(f"{name} must be symmetric positive definite; it is not symmetric: {a.tolist()}")
-    eig = np.linalg.eigvalsh(a)
-    if not np.all(eig > 0):
-        raise ParameterError(
-            f"{name} must be symmetric positive definite; its eigenvalues are {np.round(eig, 6).tolist()}"
-        )
-    return a
-
-
-def psd_matrix(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
-    """A read-only symmetric positive semi-definite ``(n, n)`` matrix (a scalar means ``s * I``)."""
-    a = square_matrix(name, value, n)
-    scale = max(1.0, float(np.max(np.abs(a))))
-    if not np.allclose(a, a.T, rtol=0.0, atol=1e-12 * scale):
-        raise ParameterError(f"{name} must be symmetric positive semi-definite; it is not symmetric: {a.tolist()}")
-    eig = np.linalg.eigvalsh(a)
-    if not np.all(eig >= -1e-12 * scale):
-        raise ParameterError(
-            f"{name} must be symmetric positive semi-definite; its eigenvalues are {np.round(eig, 6).tolist()}"
-        )
-    return a
-
-
-class ArrayFieldsEq:
-    """Value equality and hashing for frozen dataclasses whose fields may be NumPy arrays.
-
-    Use with ``@dataclass(frozen=True, kw_only=True, eq=False)``.
-    """
-
-    def _key(self) -> tuple[Any, ...]:
-        from dataclasses import fields
-
-        out: list[Any] = []
-        for f in fields(self):  # type: ignore[arg-type]
-            v = getattr(self, f.name)
-            # + 0.0 maps -0.0 to 0.0, so equality is numerical, as for float fields
-            out.append((v.shape, (v + 0.0).tobytes()) if isinstance(v, np.ndarray) else v)
-        return tuple(out)
-
-    def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
-            return NotImplemented
-        return self._key() == other._key()  # type: ignore[attr-defined]
-
-    def __hash__(self) -> int:
-        return hash((type(self).__name__, self._key()))
