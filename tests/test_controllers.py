@@ -141,8 +141,20 @@ def test_passivity_arm_closed_forms(arm, ctrl, x):
     V = 0.5 * dq @ M @ dq + 0.5 * e @ Kp @ e
     np.testing.assert_allclose(ctrl.V(arm, x), V, rtol=1e-12)
     V_dot = -dq @ arm.D @ dq - k1 * dq @ np.tanh(dq)
+    # Bound (STYLE rule 13): ctrl.V_dot is grad V . f(x, u(x)) (complex step), a sum of dq times
+    # each generalized force (g, Kp e, k1 tanh dq, C dq, D dq, M ddq) that cancels down to the
+    # closed form; each force and product is rounded to a few ulps of its own size, so the error
+    # is within 32 eps |dq|_1 (sum of the forces' sizes), not within a multiple of |dq|^2 (which
+    # failed for small rates: 4.5e-22 against 1e-22 at |dq|^2 = 1e-10).  Observed: <= 6.2 eps
+    # times that sum over 20 000 draws, rates scaled down to 1e-12.
+    eps = np.finfo(float).eps
+    ddq = arm.dynamics(x, ctrl.u(arm, x))[2:]
+    forces = (np.abs(g).sum() + np.abs(Kp @ e).sum() + np.abs(Kp).max() * np.abs(e).sum()
+              + k1 * np.abs(np.tanh(dq)).sum() + np.abs(arm.coriolis(q, dq) @ dq).sum() + np.abs(arm.D @ dq).sum()
+              + np.abs(M).max() * np.abs(ddq).sum())
     np.testing.assert_allclose(
-        ctrl.V_dot(arm, x), V_dot, rtol=1e-12, atol=1e-12 * (np.abs(arm.D).max() + k1) * (dq @ dq)
+        ctrl.V_dot(arm, x), V_dot, rtol=1e-12,
+        atol=1e-12 * (np.abs(arm.D).max() + k1) * (dq @ dq) + 32 * eps * np.abs(dq).sum() * forces,
     )
 
 

@@ -122,6 +122,10 @@ def test_semi_implicit_critical_step_closed_form_for_any_gains(k1, kp):
     ctrl = L.PassivityArm(Kp=kp, k1=k1, q_ref=Q_REF)
     mu = np.linalg.eigvalsh(mass(Q_REF))
     bound = min(min((-k1 + math.sqrt(k1 * k1 + 4 * kp * m)) / kp, 2 * m / k1) for m in mu)
+    # Bound: the bisection stops at 1e-12 s, below 1e-10 of the smallest critical step of these
+    # ranges (~0.02 s); the spectral radius it bisects is computed to a few eps away from a double
+    # multiplier and to ~sqrt(eps) = 1.5e-8 at one (where the two Jury conditions meet), which
+    # moves the crossing by less than 1e-6 relative.  Observed: <= 1.9e-11 over 1500 draws.
     assert F.semi_implicit_critical_step(F.closed_loop_matrix(plant, ctrl)) == pytest.approx(bound, rel=1e-6)
 
 

@@ -69,9 +69,23 @@ def _mrp_from_matrix_scipy(R: np.ndarray) -> np.ndarray:
 @SETTINGS
 @given(v=_vec3(-10.0, 10.0), w=_vec3(-10.0, 10.0))
 def test_skew_is_the_cross_product(v, w):
-    """``skew(v) @ w == np.cross(v, w)`` (same three products, so to 1 ulp); skew(v)^T = -skew(v)."""
+    """``skew(v) @ w == np.cross(v, w)``, component by component within the rounding of
+    ``a*b - c*d``; skew(v)^T = -skew(v) exactly.
+
+    Bound (STYLE rule 13): each side computes component i as ``a*b - c*d`` (the matrix product
+    adds an exact 0 * w_i), with or without a fused multiply-add; either way it is within
+    ``2 eps max(|a b|, |c d|)`` of the exact value (two roundings of the products, one of the
+    difference: ``u (|ab| + |cd|) (2 + u)``, ``u = eps / 2``), so the two differ by at most
+    ``4 eps max(|a b|, |c d|)``, times ``1 + 4 eps`` for the rounding of the bound's own products.
+    The former ``4e-16 max|v| max|w|`` (1.8 eps) was below it: 1.42e-14 against 1.41e-14.
+    """
     S = skew(v)
-    np.testing.assert_allclose(S @ w, np.cross(v, w), rtol=0, atol=4e-16 * np.abs(v).max() * np.abs(w).max())
+    eps = np.finfo(float).eps
+    ab = np.abs([v[1] * w[2], v[2] * w[0], v[0] * w[1]])
+    cd = np.abs([v[2] * w[1], v[0] * w[2], v[1] * w[0]])
+    bound = 4 * eps * np.maximum(ab, cd) * (1 + 4 * eps)
+    err = np.abs(S @ w - np.cross(v, w))
+    assert np.all(err <= bound), (err, bound)
     np.testing.assert_array_equal(S.T, -S)
     np.testing.assert_array_equal(S, _cross_matrix(v))
 

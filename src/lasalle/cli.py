@@ -17,10 +17,14 @@ sub-command of ``simulate``, ``verify`` and ``sweep``, with options derived from
 ``--<state>0`` for the initial state (repeatable: one run per occurrence; an option given once
 applies to every run), and the integration options.
 
-Exit status: 0 success; 2 bad input, with one line on stderr naming the option, what it expects
-and what it got; 3 a run did not reach ``--t-final`` (it diverged, or the adaptive solver gave
-up): the summary says which run and when, and the CSV holds only its finite rows.  ``lasalle
-verify`` exits 0 when the certificate is proven, 1 when it is refuted or unknown.
+Exit status: 0 success; 2 bad input or a resource limit (an estimate above ``--max-memory`` or
+``--max-steps``, memory exhausted, a file that cannot be written), with one line on stderr naming
+the option, what it expects and what it got; 3 a run did not reach ``--t-final`` (it diverged,
+or the adaptive solver gave up): the summary says which run and when, and the CSV holds only its
+finite rows; 70 an internal error (a bug: one line, ``lasalle --debug ...`` prints the
+traceback); 130 interrupted (Ctrl-C).  ``lasalle verify`` exits 0 when the certificate is
+proven, 1 when it is refuted or unknown.  No command prints a traceback unless ``--debug`` is
+given.
 
 Click's options take a fixed count of values, once, so a short pre-pass over the arguments
 (:func:`preflight`) checks the count, numeric form and finiteness of every numeric option's
@@ -35,7 +39,9 @@ import enum
 import inspect
 import math
 import os
+import re
 import sys
+import traceback
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -61,6 +67,10 @@ from .sim import Dopri5, Status, Trajectory, simulate
 EXIT_OK, EXIT_USAGE, EXIT_RUN_FAILED = 0, 2, 3
 #: Exit status of ``lasalle verify`` when the certificate is refuted or unknown.
 EXIT_NOT_CERTIFIED = 1
+#: Exit status of an internal error (a bug in lasalle, not the input): sysexits' EX_SOFTWARE.
+EXIT_INTERNAL = 70
+#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+EXIT_INTERRUPTED = 130
 
 #: Most output samples per run that ``--t-step`` may ask for.
 MAX_OUTPUT_POINTS = E.MAX_OUTPUT_POINTS
@@ -103,7 +113,8 @@ class OptionSpec:
 
 
 #: Options every simulating command shares: (name, Python name, arity, numeric).
-_INTEGRATION = ("--t-final", "--dt", "--rtol", "--atol", "--sample-period", "--t-step")
+_INTEGRATION = ("--t-final", "--dt", "--rtol", "--atol", "--sample-period", "--t-step", "--max-memory",
+                "--max-steps")
 
 
 def system_option_specs(system: System) -> dict[str, OptionSpec]:
@@ -123,9 +134,33 @@ def system_option_specs(system: System) -> dict[str, OptionSpec]:
 # ---------------------------------------------------------------------------------------------
 # Pre-pass and error handling
 # ---------------------------------------------------------------------------------------------
+#: A number as the command line accepts it: ASCII digits, an optional sign, point and exponent,
+#: or inf / nan (refused later as not finite, with their own message).  Python's ``float``
+#: also takes full-width and other Unicode digits ('\uff11') and underscores ('1_0'): not here.
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|inf|infinity|nan)", re.IGNORECASE)
+
+#: How a number is written, for the messages.
+NUMBER_FORM = "numbers are written with ASCII digits, e.g. 10, -0.5, 1e-3"
+
+
+def parse_number(text: str) -> float:
+    """``text`` as a float, written in ASCII (``10``, ``-0.5``, ``1e-3``, ``inf``, ``nan``).
+
+    Raises
+    ------
+    ValueError
+        For anything else, including what ``float`` alone would take: full-width or other
+        Unicode digits, underscores (``1_0``), surrounding text.
+    """
+    t = text.strip()
+    if not _NUMBER.fullmatch(t):
+        raise ValueError(f"not a number: {text!r} ({NUMBER_FORM})")
+    return float(t)
+
+
 def _is_number(tok: str) -> bool:
     try:
-        float(tok)
+        parse_number(tok)
     except ValueError:
         return False
     return True
@@ -224,11 +259,12 @@ def preflight(root: Any, args: Sequence[str]) -> list[str]:
             meaning = f" ({spec.meaning})" if shown else ""
             if expected == 0:
                 raise CliError(f"{name} is a flag and takes no value; got {_given(values)}")
+            form = f" ({NUMBER_FORM})" if numeric and len(values) == expected else ""
             raise CliError(
                 f"{name} takes {_plural(expected, what)} for {system}{meaning}; "
-                f"got {_plural(len(values), 'value')}: {_given(values)}"
+                f"got {_plural(len(values), 'value')}: {_given(values)}{form}"
             )
-        if numeric and not all(math.isfinite(float(v)) for v in values):
+        if numeric and not all(math.isfinite(parse_number(v)) for v in values):
             raise CliError(f"{name} takes finite numbers; got {_given(values)}")
         if spec is not None and spec.arity > 1:
             out += [name, " ".join(values)]
@@ -286,6 +322,60 @@ def _fail(message: str, code: int = EXIT_USAGE) -> NoReturn:
     sys.exit(code)
 
 
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return text or type(e).__name__
+
+
+def failure(e: BaseException) -> tuple[str, int]:
+    """The one-line message and the exit status of an exception that reached the top.
+
+    Bad input and resource limits exit 2: lasalle's own errors (``LasalleError``: a parameter,
+    a shape, a store of another sweep), memory exhausted, a file that cannot be read or written,
+    a numerical failure of the given numbers (``LinAlgError``, overflow, recursion too deep);
+    anything else is a bug in lasalle, :data:`EXIT_INTERNAL`.
+    """
+    if isinstance(e, LasalleError):
+        return _one_line(e), EXIT_USAGE
+    if isinstance(e, MemoryError):
+        detail = f" ({_one_line(e)})" if str(e) else ""
+        return (f"out of memory{detail}: the input asks for more memory than this machine has; ask for "
+                "less (fewer runs, output points or samples; --max-memory bounds the estimate)"), EXIT_USAGE
+    if isinstance(e, OSError):
+        return f"cannot read or write a file: {_one_line(e)}", EXIT_USAGE
+    if isinstance(e, (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError)):
+        return (f"a numerical failure with these inputs ({type(e).__name__}: {_one_line(e)}); "
+                "check the magnitudes of the numbers given"), EXIT_USAGE
+    if isinstance(e, RecursionError):
+        return f"the input is too deeply nested to process ({_one_line(e)})", EXIT_USAGE
+    return (f"internal error (a bug in lasalle, not in the input): {type(e).__name__}: {_one_line(e)}; "
+            "run the command again with 'lasalle --debug ...' for the traceback, and report it"), EXIT_INTERNAL
+
+
+def no_flag_metavars(cmd: Any) -> None:
+    """Show no metavar for flags in ``--help``, in ``cmd`` and every command below it.
+
+    Typer 0.29's rich help shows ``param.display_type_rich()``, which for an option without a
+    metavar returns its type, ``<bool>``, also for flags (its plain help and Click skip flags).
+    An empty metavar shows nothing; the help option (made on first use) gets one too.
+    """
+    import click
+
+    for p in getattr(cmd, "params", ()):
+        if getattr(p, "is_flag", False) and p.metavar is None:
+            p.metavar = ""
+    try:
+        ctx = click.Context(cmd, **{k: v for k, v in (getattr(cmd, "context_settings", None) or {}).items()
+                                    if k == "help_option_names"})
+        h = cmd.get_help_option(ctx)
+    except Exception:  # noqa: BLE001 - cosmetic: a command of another shape keeps its help as it is
+        h = None
+    if h is not None and h.metavar is None:
+        h.metavar = ""
+    for sub in getattr(cmd, "commands", {}).values():
+        no_flag_metavars(sub)
+
+
 class LasalleGroup(TyperGroup):
     """The root command: finds the systems, adds their commands, runs :func:`preflight`, and
     prints any usage error as one line."""
@@ -298,9 +388,16 @@ class LasalleGroup(TyperGroup):
             if not standalone_mode:
                 raise
             _fail(str(e))
+        except KeyboardInterrupt:
+            if not standalone_mode:
+                raise
+            typer.echo("Interrupted.", err=True)
+            sys.exit(EXIT_INTERRUPTED)
         add_system_commands(self, registry)
+        no_flag_metavars(self)
         if not standalone_mode:
             return super().main(argv, prog_name, complete_var, standalone_mode, **extra)
+        debug = "--debug" in _split_root(argv)[0]
         try:
             argv = preflight(self, argv)
             rv = super().main(argv, prog_name, complete_var, False, **extra)
@@ -313,9 +410,14 @@ class LasalleGroup(TyperGroup):
             ctx = getattr(e, "ctx", None)
             where = f"{ctx.command_path}: " if ctx is not None and ctx.command_path else ""
             _fail(where + e.format_message(), e.exit_code)  # type: ignore[attr-defined]
-        except typer.Abort:
-            typer.echo("Aborted.", err=True)
-            sys.exit(1)
+        except (typer.Abort, KeyboardInterrupt):
+            typer.echo("Interrupted.", err=True)
+            sys.exit(EXIT_INTERRUPTED)
+        except Exception as e:  # noqa: BLE001 - the one place every other failure becomes one line
+            if debug:
+                traceback.print_exc(file=sys.stderr)
+            message, code = failure(e)
+            _fail(message, code)
         sys.exit(rv if isinstance(rv, int) else EXIT_OK)
 
 
@@ -325,9 +427,9 @@ class LasalleGroup(TyperGroup):
 def _vector(option: str, text: str, arity: int) -> tuple[float, ...]:
     parts = text.replace(",", " ").split()
     try:
-        values = tuple(float(p) for p in parts)
+        values = tuple(parse_number(p) for p in parts)
     except ValueError:
-        raise CliError(f"{option} takes {_plural(arity, 'number')}; got {text!r}") from None
+        raise CliError(f"{option} takes {_plural(arity, 'number')}; got {text!r} ({NUMBER_FORM})") from None
     if len(values) != arity or not all(math.isfinite(v) for v in values):
         raise CliError(f"{option} takes {_plural(arity, 'finite number')}; got {text!r}")
     return values
@@ -363,6 +465,143 @@ def integration(system: System, common: _Common) -> E.Integration:
                              t_step=common.t_step, namer=NAMER)
     except E.EdgeError as e:
         raise edge_error(e) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Resource limits: what a command asks for, estimated before it runs
+# ---------------------------------------------------------------------------------------------
+#: Most steps per run of a fixed-step solver (euler, rk4) unless ``--max-steps`` says otherwise
+#: (dopri5 has its own: a run ends with status "max steps" after ``Dopri5.max_steps`` attempts).
+DEFAULT_MAX_STEPS = 10_000_000
+
+#: Share of the machine's physical memory that ``--max-memory`` defaults to.
+MEMORY_SHARE = 0.5
+
+#: Memory used when the machine's cannot be read [bytes].
+FALLBACK_MEMORY = 8e9
+
+#: Bytes in a GB (decimal, as --max-memory counts them).
+GB = 1e9
+
+
+def physical_memory() -> float | None:
+    """This machine's physical memory [bytes], or None where it cannot be read."""
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What one command may ask for: ``memory`` [bytes] and fixed-step ``steps`` per run."""
+
+    memory: float
+    steps: float
+    memory_given: bool = False
+
+    def memory_text(self) -> str:
+        """The memory limit and where it comes from, for the messages."""
+        if self.memory_given:
+            return f"the limit is --max-memory {self.memory / GB:.3g} GB"
+        ram = physical_memory()
+        whose = (f"{MEMORY_SHARE:.0%} of this machine's {ram / GB:.3g} GB" if ram is not None
+                 else "lasalle's fallback when the machine's memory cannot be read")
+        return f"the limit is {self.memory / GB:.3g} GB (the default of --max-memory: {whose})"
+
+
+def limits(max_memory: float | None, max_steps: float | None = None) -> Limits:
+    """The limits of ``--max-memory`` [GB] and ``--max-steps`` (None: the defaults).
+
+    Raises
+    ------
+    CliError
+        If a limit is not > 0 (``--max-steps``: not >= 1).
+    """
+    if max_memory is not None and not (math.isfinite(max_memory) and max_memory > 0):
+        raise CliError(f"--max-memory takes a size in GB, > 0 (e.g. --max-memory 16); got {max_memory:g}")
+    if max_steps is not None and not (math.isfinite(max_steps) and max_steps >= 1):
+        raise CliError(f"--max-steps takes a step count >= 1 (e.g. --max-steps 1e8); got {max_steps:g}")
+    ram = physical_memory()
+    memory = max_memory * GB if max_memory is not None else MEMORY_SHARE * (ram if ram is not None else FALLBACK_MEMORY)
+    steps = float(DEFAULT_MAX_STEPS if max_steps is None else max_steps)
+    return Limits(memory, steps, max_memory is not None)
+
+
+def _count(x: float) -> str:
+    """``3,000,002``; ``3.2e+16`` beyond what commas keep readable."""
+    return f"{x:,.0f}" if x < 1e15 else f"{x:.3g}"
+
+
+def check_steps(setting: E.Integration, lim: Limits) -> float | None:
+    """The steps per run of a fixed-step solver (None for dopri5), refused above ``lim.steps``.
+
+    A run takes ``t_final / dt`` steps, plus one at every sample of ``--sample-period`` (a step
+    ends at each sample instant).
+
+    Raises
+    ------
+    CliError
+        Naming ``--dt``, the estimate and the limit.
+    """
+    solver = setting.solver
+    if solver.tableau.adaptive:
+        return None
+    steps = math.ceil(setting.t_final / solver.dt * (1 - 1e-12))
+    extra = ""
+    if setting.sample_period is not None:
+        steps += math.ceil(setting.t_final / setting.sample_period * (1 - 1e-12))
+        extra = f" plus one per --sample-period {setting.sample_period:g} s"
+    if steps > lim.steps:
+        raise CliError(
+            f"--dt {solver.dt:g} asks for {_count(steps)} steps per run (--t-final {setting.t_final:g} s / --dt{extra}); "
+            f"at most {_count(lim.steps)} are allowed: use a larger --dt, or raise the limit with --max-steps")
+    return float(steps)
+
+
+def output_points(setting: E.Integration) -> int:
+    """Output points per run; the every-step default of euler / rk4 refused above
+    :data:`MAX_OUTPUT_POINTS` (``--t-step`` is checked where it is read).
+
+    Raises
+    ------
+    CliError
+        Naming ``--dt`` and ``--t-step``.
+    """
+    from .sim.simulate import DEFAULT_OUTPUT_POINTS
+
+    if setting.t_eval is not None:
+        return int(setting.t_eval.size)
+    if setting.solver.tableau.adaptive:
+        return DEFAULT_OUTPUT_POINTS
+    dt = setting.solver.dt
+    steps = math.floor(setting.t_final / dt * (1 + 1e-12))  # as simulate's default_t_eval counts them
+    points = steps + 1 + (setting.t_final - steps * dt > 1e-9 * dt)
+    if points > MAX_OUTPUT_POINTS:
+        raise CliError(
+            f"--dt {setting.solver.dt:g} gives {_count(points)} output points per run (without --t-step every step "
+            f"is one); at most {_count(MAX_OUTPUT_POINTS)} are allowed: give --t-step, the output spacing [s]")
+    return points
+
+
+def check_memory(need: float, what: str, fix: str, lim: Limits) -> None:
+    """Refuse ``need`` bytes above ``lim.memory``.
+
+    Raises
+    ------
+    CliError
+        ``"{what} needs about N GB; the limit is M GB (...): {fix}, or raise --max-memory"``.
+    """
+    if need > lim.memory:
+        raise CliError(f"{what} needs about {need / GB:.3g} GB of memory; {lim.memory_text()}: {fix}, "
+                       "or raise the limit with --max-memory")
+
+
+def divergence_bound() -> float:
+    """The bound ``|x_i| <= bound`` beyond which :func:`lasalle.simulate` ends a run as diverged."""
+    from .sim.simulate import simulate as the_simulate
+
+    return float(inspect.signature(the_simulate).parameters["divergence_bound"].default)
 
 
 def _edge_values(system: System, kw: Mapping[str, Any]) -> dict[str, Any]:
@@ -419,27 +658,128 @@ def _check_outputs(common: _Common) -> None:
         raise CliError(f"--plot takes a file ending in {', '.join(PLOT_SUFFIXES)}; got {str(common.plot)!r}")
     if common.out.exists() and common.out.is_dir():
         raise CliError(f"--out takes a CSV file path; got the folder {str(common.out)!r}")
+    if common.plot is not None and os.path.abspath(common.plot) == os.path.abspath(common.out):
+        raise CliError(f"--out and --plot name the same file {str(common.out)!r}; give each its own")
 
 
-def _run(system: System, plant: Any, controller: Any, x0: np.ndarray, common: _Common) -> None:
-    """Validate the shared options, simulate, write the CSV (and plot), print the summary."""
+def _given_options(system: System, values: Mapping[str, Any]) -> str:
+    """The system options the user gave, as written (``--g 1e+308 --q0 1 2``)."""
+    parts = []
+    for o in E.edge_options(system):
+        v = values.get(o.field)
+        if v is None:
+            continue
+        rows = v if o.kind == "initial" else [v]
+        parts += [NAMER.given(o.field, r) for r in rows]
+    return " ".join(parts)
+
+
+def check_initial_bound(system: System, values: Mapping[str, Any], x0: np.ndarray) -> None:
+    """Every initial state inside the divergence bound of :func:`lasalle.simulate`.
+
+    Raises
+    ------
+    CliError
+        Naming the initial-condition option and its value (``--q0 1e+300 2``).
+    """
+    bound = divergence_bound()
+    bad = np.flatnonzero(np.any(np.abs(x0) > bound, axis=1))
+    if not bad.size:
+        return
+    b = int(bad[0])
+    names = system.plant.state_names
+    for o in E.edge_options(system):
+        if o.kind != "initial":
+            continue
+        idx = [names.index(st) for st in o.states]
+        if np.any(np.abs(x0[b, idx]) > bound):
+            shown = NAMER.given(o.field, [float(v) for v in x0[b, idx]])
+            raise CliError(
+                f"{shown} (run {b}): an initial state must lie within |x_i| <= {bound:g}, where a run counts as "
+                f"diverged; start inside it")
+    raise CliError(f"run {b} starts outside |x_i| <= {bound:g}, where a run counts as diverged")  # pragma: no cover
+
+
+def _check_first_rows(system: System, traj: Trajectory, values: Mapping[str, Any]) -> None:
+    """Refuse a run whose very first row (x, u, V at t = 0) is not finite: the given numbers are
+    beyond floating point (``--g 1e308`` makes u(0) infinite), and there is nothing to write.
+
+    Raises
+    ------
+    CliError
+        Naming the run, what is not finite and the options given.
+    """
+    ok = (np.isfinite(traj.x[:, 0]).all(axis=-1) & np.isfinite(traj.u[:, 0]).all(axis=-1)
+          & np.isfinite(traj.V[:, 0]))
+    if ok.all():
+        return
+    b = int(np.flatnonzero(~ok)[0])
+    names = (*traj.plant.state_names, *traj.plant.input_names, "V")
+    row = (*traj.x[b, 0], *traj.u[b, 0], traj.V[b, 0])
+    what = ", ".join(f"{n} = {v:g}" for n, v in zip(names, row) if not math.isfinite(v))
+    given = _given_options(system, values)
+    hint = f" with {given}" if given else ""
+    raise CliError(
+        f"run {b} has no finite sample: at t = 0 {what} (beyond floating point){hint}; use smaller magnitudes "
+        "(nothing was written)")
+
+
+def _cannot_write(e: OSError, outputs: Mapping[str, Path | None]) -> CliError:
+    """``cannot write --plot 'x/y.png': ...``: the option whose path the failure is about."""
+    failed = os.path.abspath(e.filename) if isinstance(e.filename, (str, os.PathLike)) else None
+    given = {option: os.path.abspath(path) for option, path in outputs.items() if path is not None}
+    if failed is not None:
+        # the file itself or a folder above it; else a temporary file beside it
+        for match in (lambda full: full == failed or full.startswith(failed.rstrip(os.sep) + os.sep),
+                      lambda full: os.path.dirname(full) == os.path.dirname(failed)):
+            for option, full in given.items():
+                if match(full):
+                    return CliError(f"cannot write {option} {str(outputs[option])!r}: {e.strerror or e} "
+                                    f"({e.filename}); nothing was written")
+    return CliError(f"cannot write the output: {e} (nothing was written)")
+
+
+def _run(system: System, plant: Any, controller: Any, x0: np.ndarray, common: _Common,
+         lim: Limits | None = None, values: Mapping[str, Any] | None = None) -> None:
+    """Validate the shared options, estimate what the run needs, simulate, write the CSV (and
+    plot) together, print the summary."""
+    values = {} if values is None else values
+    lim = limits(None) if lim is None else lim
     _check_outputs(common)
     setting = integration(system, common)
+    check_initial_bound(system, values, x0)
+    check_steps(setting, lim)
+    T = output_points(setting)
+    B = x0.shape[0]
+    width = plant.n_states + plant.n_inputs + 1
+    # the trajectory (x, u, V), the CSV table (run, t and those), the figure's copy of the lines
+    check_memory(8.0 * B * T * (3 * width + 2), f"simulate ({_plural(B, 'run')} x {_count(T)} output points)",
+                 "use a larger --t-step, fewer runs or a shorter --t-final", lim)
     stderr = Console(stderr=True)
-    with stderr.status(f"simulating {_plural(x0.shape[0], 'run')} of {system.name} ..."):
-        try:
-            traj = simulate(plant, controller, x0, setting.t_final, solver=setting.solver, t_eval=setting.t_eval,
-                            sample_period=setting.sample_period)
-        except LasalleError as e:
-            raise CliError(str(e)) from None
     try:
-        traj.to_csv(common.out)
-        if common.plot is not None:
-            from .plots import plot_trajectory, save_figure
+        with stderr.status(f"simulating {_plural(B, 'run')} of {system.name} ..."):
+            try:
+                traj = simulate(plant, controller, x0, setting.t_final, solver=setting.solver,
+                                t_eval=setting.t_eval, sample_period=setting.sample_period)
+            except LasalleError as e:
+                raise CliError(str(e)) from None
+        _check_first_rows(system, traj, values)
+        from ._atomic import atomic_outputs
 
-            save_figure(plot_trajectory(traj), common.plot)
-    except OSError as e:
-        raise CliError(f"cannot write the output: {e}") from None
+        paths = [common.out] + ([common.plot] if common.plot is not None else [])
+        try:
+            # both files or neither: a figure that cannot be written leaves no new CSV (and the old one whole)
+            with atomic_outputs(*paths) as tmps:
+                traj.to_csv(tmps[0])
+                if common.plot is not None:
+                    from .plots import plot_trajectory, save_figure
+
+                    save_figure(plot_trajectory(traj), tmps[1])
+        except OSError as e:
+            raise _cannot_write(e, {"--out": common.out, "--plot": common.plot}) from None
+    except KeyboardInterrupt:
+        typer.echo(f"Interrupted: nothing was written ({common.out} is as it was)", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     _print_summary(system.name, traj, x0, common)
     failed = [s for s in summarize(traj) if s.status is not Status.OK]
     for s in failed:
@@ -516,6 +856,11 @@ def _root(
                      help=f"A Python file or module declaring systems (repeatable; also ${ENV_VAR}, "
                      f"{os.pathsep!r}-separated)."),
     ] = None,
+    debug: Annotated[
+        bool,
+        typer.Option("--debug", help="On an error, also print the Python traceback (for a bug report); the exit "
+                     "status is the same."),
+    ] = False,
 ) -> None:
     """Model, simulate, verify, sweep and tune Lyapunov-, passivity- and backstepping-based controllers."""
     ctx.obj = list(systems or [])
@@ -561,6 +906,20 @@ INTEGRATION_OPTIONS: tuple[tuple[str, Any], ...] = (
     ("t_final", TFinal), ("solver", SolverOpt), ("dt", Dt), ("rtol", Rtol), ("atol", Atol),
     ("sample_period", SamplePeriod), ("t_step", TStep),
 )
+
+_LIMITS = "Limits"
+MaxMemory = Annotated[
+    Optional[float],
+    _opt("--max-memory", f"Most memory the command may ask for, in GB (default {MEMORY_SHARE:.0%} of this machine's "
+         "physical memory); a larger estimate is refused before anything runs.", _LIMITS, "GB"),
+]
+MaxSteps = Annotated[
+    Optional[float],
+    _opt("--max-steps", f"Most steps per run of euler / rk4 (default {DEFAULT_MAX_STEPS:,}); a longer run is "
+         "refused before anything runs.", _LIMITS, "N"),
+]
+#: The limit options of the simulating commands, as (Python name, annotation).
+LIMIT_OPTIONS: tuple[tuple[str, Any], ...] = (("max_memory", MaxMemory), ("max_steps", MaxSteps))
 
 
 def _fmt(value: Any) -> str:
@@ -644,13 +1003,14 @@ def simulate_command(system: System) -> Callable[..., None]:
     """``lasalle simulate SYSTEM``."""
 
     def handler(**kw: Any) -> None:
+        lim = limits(kw["max_memory"], kw["max_steps"])
         plant, controller, values = build_system(system, kw)
         x0 = initial_states(system, values)
         common = _Common(kw["out"], kw["plot"], *(kw[n] for n, _ in INTEGRATION_OPTIONS))
-        _run(system, plant, controller, x0, common)
+        _run(system, plant, controller, x0, common, lim, values)
 
     fields = [("out", Out, inspect.Parameter.empty), ("plot", PlotPath), *system_annotations(system),
-              *INTEGRATION_OPTIONS]
+              *INTEGRATION_OPTIONS, *LIMIT_OPTIONS]
     return make_command(fields, handler, _csv_doc(system))
 
 
@@ -664,6 +1024,9 @@ RegionPlot = Annotated[
     _opt("--plot", "Figure of V_dot > 0 on a 2-D slice with the certified level set (.png, .pdf or .svg).", _OUT),
 ]
 Samples = Annotated[Optional[int], _opt("--samples", "Sobol samples of the counterexample search (default 4096).", _VERIFY)]
+#: Arrays as long as the Sobol points that evaluating V_dot on them holds at once (an estimate:
+#: NumPy evaluates the expression's sub-terms one by one; the largest designs stay below it).
+VERIFY_TEMPORARIES = 32
 Seed = Annotated[Optional[int], _opt("--seed", "Seed of the search and of the region sampling (default 0).", _VERIFY)]
 
 
@@ -675,6 +1038,7 @@ class _VerifyOutput:
     plot: Path | None
     samples: int | None
     seed: int | None
+    max_memory: float | None = None
 
 
 def verify_command(system: System) -> Callable[..., None]:
@@ -684,9 +1048,11 @@ def verify_command(system: System) -> Callable[..., None]:
 
     def handler(**kw: Any) -> None:
         plant, controller, _ = build_system(system, kw)
-        _verify(system.name, plant, controller, _VerifyOutput(kw["json_path"], kw["plot"], kw["samples"], kw["seed"]))
+        _verify(system.name, plant, controller, _VerifyOutput(kw["json_path"], kw["plot"], kw["samples"], kw["seed"],
+                                                              kw["max_memory"]))
 
-    fields = [*own, ("json_path", JsonPath), ("plot", RegionPlot), ("samples", Samples), ("seed", Seed)]
+    fields = [*own, ("json_path", JsonPath), ("plot", RegionPlot), ("samples", Samples), ("seed", Seed),
+              ("max_memory", MaxMemory)]
     return make_command(fields, handler, f"Certify {system.title()}: V_dot <= 0 along the closed loop.")
 
 
@@ -707,6 +1073,14 @@ def _verify(system: str, plant: Any, controller: Any, opts: _VerifyOutput) -> No
         option = "--samples" if "samples" in str(e) else "--seed"
         value = opts.samples if option == "--samples" else opts.seed
         raise CliError(f"invalid {option} {value}: {e}") from None
+    if opts.json is not None and opts.plot is not None and os.path.abspath(opts.json) == os.path.abspath(opts.plot):
+        raise CliError(f"--json and --plot name the same file {str(opts.json)!r}; give each its own")
+    # the counterexample search evaluates V_dot at every Sobol point (rounded up to a power of
+    # two) at once: the points and about VERIFY_TEMPORARIES arrays as long, of 8 bytes each
+    points = 1 << max(0, math.ceil(math.log2(search.samples)))
+    check_memory(8.0 * points * (plant.n_states + VERIFY_TEMPORARIES),
+                 f"the counterexample search (--samples {search.samples}: {_count(points)} Sobol points)",
+                 "use fewer --samples", limits(opts.max_memory))
     stderr = Console(stderr=True)
     with stderr.status(f"verifying {system} ..."):
         try:
@@ -714,20 +1088,23 @@ def _verify(system: str, plant: Any, controller: Any, opts: _VerifyOutput) -> No
         except LasalleError as e:
             raise CliError(str(e)) from None
     _print_certificate(cert)
-    written = []
-    try:
-        if opts.json is not None:
-            opts.json.parent.mkdir(parents=True, exist_ok=True)
-            opts.json.write_text(json.dumps(cert.to_json(), indent=2) + "\n")
-            written.append(str(opts.json))
-        if opts.plot is not None:
-            from .plots import save_figure
-            from .plots.region import plot_region
+    from ._atomic import atomic_outputs
 
-            save_figure(plot_region(cert), opts.plot)
-            written.append(str(opts.plot))
+    targets = {k: p for k, p in (("json", opts.json), ("plot", opts.plot)) if p is not None}
+    try:
+        # both files or neither: a figure that cannot be written leaves no new JSON (and the old one whole)
+        with atomic_outputs(*targets.values()) as tmps:
+            tmp = dict(zip(targets, tmps))
+            if "json" in tmp:
+                tmp["json"].write_text(json.dumps(cert.to_json(), indent=2) + "\n")
+            if "plot" in tmp:
+                from .plots import save_figure
+                from .plots.region import plot_region
+
+                save_figure(plot_region(cert), tmp["plot"])
     except OSError as e:
-        raise CliError(f"cannot write the output: {e}") from None
+        raise _cannot_write(e, {"--json": opts.json, "--plot": opts.plot}) from None
+    written = [str(p) for p in targets.values()]
     if written:
         _console().print(escape("wrote " + " and ".join(written)))
     if not cert.proven:
@@ -908,7 +1285,8 @@ def add_system_commands(root: Any, registry: Registry) -> None:
 #: The pre-pass specs of each group's own numeric options.
 COMMON_SPECS: Mapping[str, Mapping[str, OptionSpec]] = MappingProxyType({
     "simulate": {o: OptionSpec(1, True, False) for o in _INTEGRATION},
-    "verify": {"--samples": OptionSpec(1, True, False), "--seed": OptionSpec(1, True, False)},
+    "verify": {"--samples": OptionSpec(1, True, False), "--seed": OptionSpec(1, True, False),
+               "--max-memory": OptionSpec(1, True, False)},
     "sweep": {**{o: OptionSpec(1, True, False) for o in _INTEGRATION}, "--ic-random": OptionSpec(1, True, False),
               "--seed": OptionSpec(1, True, False), "--chunk-runs": OptionSpec(1, True, False),
               "--local-cluster": OptionSpec(1, True, False)},

@@ -9,12 +9,21 @@ system is compiled to its own machine code in which states and parameters are tu
 registers, the closed-loop right-hand side is inlined, and nothing is allocated or
 reference-counted inside the step loop.  The entry points release the GIL, so
 :mod:`lasalle.sim.simulate` runs chunks of a batch on several threads.
+
+Stopping.  ``outputs`` may hold an eighth array after the seven results, ``stop``: ``(1,)
+int64``, zero while the batch may run.  Another thread (the one that received Ctrl-C) sets
+``stop[0] = 1``; every run reads it before it starts and every :data:`STOP_CHECK` step attempts
+(accepted, rejected or retaken at an event), and a run that sees it ends at once with status
+:data:`INTERRUPTED` (its outputs are then partial: the caller discards the batch).  Without the
+eighth array (a 7-tuple) nothing stops a run.  :func:`stop_flag` reads the convention for any
+kernel that takes ``outputs`` (the lane kernel included).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import literally, njit
+from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .._formula import FORMULA_OPTIONS
@@ -26,9 +35,27 @@ JIT_OPTIONS = dict(error_model="numpy", nogil=True)
 INLINE_OPTIONS = FORMULA_OPTIONS
 
 OK, DIVERGED, STEP_SIZE_TOO_SMALL, MAX_STEPS = 0, 1, 2, 3
+#: Status of a run stopped through the ``stop`` flag (not a :class:`~lasalle.sim.Status`: a
+#: stopped batch is discarded, never returned).
+INTERRUPTED = 4
+#: Step attempts between two reads of the ``stop`` flag (a power of two: a mask test).  At the
+#: slowest kernel step seen (a few microseconds, monitored rigid body) that is about a millisecond.
+STOP_CHECK = 256
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 EPS = 2.220446049250313e-16
+
+
+def stop_flag(outputs):
+    """The ``stop`` array of ``outputs`` (its eighth entry), or a fresh zero for a 7-tuple."""
+    raise NotImplementedError("compiled only: stop_flag is called from kernels")  # pragma: no cover
+
+
+@overload(stop_flag)
+def _stop_flag(outputs):
+    if len(outputs) > 7:
+        return lambda outputs: outputs[7]
+    return lambda outputs: np.zeros(1, dtype=np.int64)
 
 
 @njit(**INLINE_OPTIONS)
@@ -128,7 +155,7 @@ def _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V
 
 @njit(**JIT_OPTIONS)
 def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final,
-                  method, settings, out_x, out_u, out_V, monitored):
+                  method, settings, out_x, out_u, out_V, monitored, stop):
     """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected).
 
     ``control, plant, storage, event, switch, supply`` are the system's generated functions
@@ -144,6 +171,9 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     ``S = int nu^T y dt`` integrated by the method's own quadrature of the stage supplies.
     ``S_row`` gets ``S`` at the output times (cubic Hermite within a step); ``mon_row`` gets
     ``[largest rise excess, its time, rises counted, smallest passivity margin, its time]``.
+
+    ``stop`` is the ``(1,)`` int64 flag of the batch: read every :data:`STOP_CHECK` step
+    attempts; once non-zero, the run ends with status :data:`INTERRUPTED`.
     """
     c, A, b, e, dense = method
     adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound = settings
@@ -208,7 +238,12 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     event_step = False
     h_resume = h
     en = 0.0
+    attempts = 0
     while t < t_final:
+        attempts += 1
+        if (attempts & (STOP_CHECK - 1)) == 0 and stop[0] != 0:
+            status = INTERRUPTED
+            break
         t_bound = min(t_final, next_sample)
         h_use = h
         clipped = False
@@ -404,18 +439,26 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
 @njit(**JIT_OPTIONS)
 def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """Integrate runs ``lo <= i < hi`` of the batch into ``outputs`` (and ``monitored``: None or
-    ``(S (B, T), mon (B, 5))``)."""
-    out_x, out_u, out_V, status, t_end, n_steps, n_rejected = outputs
+    ``(S (B, T), mon (B, 5))``).
+
+    ``outputs = (x, u, V, status, t_end, n_steps, n_rejected[, stop])``: with ``stop`` (see the
+    module's notes) the range ends early once ``stop[0]`` is non-zero; runs not started keep
+    their initial outputs."""
+    out_x, out_u, out_V, status, t_end, n_steps, n_rejected = outputs[0], outputs[1], outputs[2], outputs[3], \
+        outputs[4], outputs[5], outputs[6]
+    stop = stop_flag(outputs)
     for i in range(lo, hi):
+        if stop[0] != 0:
+            break
         if monitored is None:
             st, te, ns, nr = integrate_one(
                 control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
-                method, settings, out_x[i], out_u[i], out_V[i], None,
+                method, settings, out_x[i], out_u[i], out_V[i], None, stop,
             )
         else:
             st, te, ns, nr = integrate_one(
                 control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
-                method, settings, out_x[i], out_u[i], out_V[i], (monitored[0][i], monitored[1][i]),
+                method, settings, out_x[i], out_u[i], out_V[i], (monitored[0][i], monitored[1][i]), stop,
             )
         status[i] = st
         t_end[i] = te

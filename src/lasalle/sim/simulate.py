@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from typing import Any
 
 import numpy as np
@@ -20,7 +20,7 @@ from .trajectory import Monitor, Trajectory
 DEFAULT_OUTPUT_POINTS = 1001
 
 
-def check_system(plant: Any, controller: Any) -> None:
+def check_system(plant: Any, controller: Any, who: str = "simulate") -> None:
     """Raise unless ``plant`` and ``controller`` are declarations that belong together.
 
     Raises
@@ -28,16 +28,19 @@ def check_system(plant: Any, controller: Any) -> None:
     IncompatibleSystemError
         Naming what was given.
     """
-    if not isinstance(plant, Plant):
-        raise IncompatibleSystemError(
-            f"plant must be a declared lasalle.Plant (an instance of a Plant subclass, e.g. TwoLinkArm()); "
-            f"got {type(plant).__name__}"
-        )
+    if isinstance(controller, Controller) and isinstance(plant, Plant):
+        controller.check_plant(plant)
+        return
+    from ..declare.registry import discover
+
+    known = ", ".join(f"{s.controller.__name__}() with {s.plant.__name__}()"
+                      for s in discover(environment=False, entry_points=False).systems.values())
+    what = (f"{who} runs the compiled closed loops of declared systems: an instance of a lasalle.Controller "
+            f"subclass with one of its lasalle.Plant (lasalle's own: {known})")
     if not isinstance(controller, Controller):
-        raise IncompatibleSystemError(
-            f"controller must be a declared lasalle.Controller (an instance of a Controller subclass, e.g. "
-            f"PassivityArm()); got {type(controller).__name__}"
-        )
+        raise IncompatibleSystemError(f"{what}; got controller {type(controller).__name__}")
+    if not isinstance(plant, Plant):
+        raise IncompatibleSystemError(f"{what}; got plant {type(plant).__name__}")
     controller.check_plant(plant)
 
 
@@ -199,21 +202,44 @@ def check_initial_states(x0: ArrayLike, n: int) -> NDArray[np.float64]:
     return np.ascontiguousarray(a)
 
 
-def _in_threads(work, B: int, threads: int | None = None) -> None:
+#: How often the calling thread wakes while the compiled runs work, to handle Ctrl-C [s].
+POLL_S = 0.05
+
+
+def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64] | None = None) -> None:
     """Call ``work(lo, hi)`` over chunks of ``range(B)`` on a thread pool.
 
     The compiled entry points release the GIL, so the chunks run truly in parallel.  Chunks
-    are small (about 8 per thread) so that runs of unequal length balance out.
+    are small (about 8 per thread) so that runs of unequal length balance out.  The work always
+    runs in pool threads, never in the calling one, which waits in steps of :data:`POLL_S`: so a
+    Ctrl-C (``KeyboardInterrupt`` in the main thread) is seen at once.  Then, and on any other
+    exception, ``stop[0]`` is set to 1 (the compiled runs read it every few hundred steps and
+    end: see :mod:`lasalle.sim._kernel`), the workers are waited for, and the exception goes on.
     """
     threads = threads or os.cpu_count() or 1
     if B < 2 * threads or threads == 1:
-        work(0, B)
-        return
-    n_chunks = min(B, 8 * threads)
-    edges = np.linspace(0, B, n_chunks + 1).astype(int)
-    with ThreadPoolExecutor(max_workers=threads) as pool:
-        for f in [pool.submit(work, int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:])]:
-            f.result()
+        edges, workers = np.array([0, B]), 1
+    else:
+        n_chunks = min(B, 8 * threads)
+        edges, workers = np.linspace(0, B, n_chunks + 1).astype(int), threads
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="lasalle-simulate")
+    futures: list[Any] = []
+    try:
+        futures = [pool.submit(work, int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:])]
+        pending = set(futures)
+        while pending:
+            _, pending = wait(pending, timeout=POLL_S, return_when=FIRST_EXCEPTION)
+            for f in futures:
+                if f.done() and f.exception() is not None:
+                    raise f.exception()  # type: ignore[misc]
+    except BaseException:
+        if stop is not None:
+            stop[0] = 1
+        for f in futures:
+            f.cancel()
+        pool.shutdown(wait=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run(plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
@@ -280,12 +306,14 @@ def _run(plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, 
         solver.max_steps if adaptive else np.iinfo(np.int64).max,
         Ts, bound,
     )
-    outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej)
+    stop = np.zeros(1, dtype=np.int64)  # set by _in_threads on Ctrl-C: the runs end within milliseconds
+    outputs = (out_x, out_u, out_V, status, t_end, n_steps, n_rej, stop)
     out_S = np.full((B, T), np.nan) if monitor else None
     mon = np.full((B, 5), np.nan) if monitor else None
     monitored = (out_S, mon) if monitor else None
     entry = glue.run
-    _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs, monitored), B)
+    _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs, monitored), B,
+                stop=stop)
     return Trajectory(
         t=te, x=out_x, u=out_u, V=out_V, status=status, t_end=t_end, n_steps=n_steps,
         n_rejected=n_rej, plant=plant, controller=controller, solver=solver,
