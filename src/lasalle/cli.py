@@ -39,7 +39,6 @@ import enum
 import inspect
 import math
 import os
-import re
 import sys
 import traceback
 from collections import Counter
@@ -137,25 +136,7 @@ def system_option_specs(system: System) -> dict[str, OptionSpec]:
 #: A number as the command line accepts it: ASCII digits, an optional sign, point and exponent,
 #: or inf / nan (refused later as not finite, with their own message).  Python's ``float``
 #: also takes full-width and other Unicode digits ('\uff11') and underscores ('1_0'): not here.
-_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|inf|infinity|nan)", re.IGNORECASE)
-
-#: How a number is written, for the messages.
-NUMBER_FORM = "numbers are written with ASCII digits, e.g. 10, -0.5, 1e-3"
-
-
-def parse_number(text: str) -> float:
-    """``text`` as a float, written in ASCII (``10``, ``-0.5``, ``1e-3``, ``inf``, ``nan``).
-
-    Raises
-    ------
-    ValueError
-        For anything else, including what ``float`` alone would take: full-width or other
-        Unicode digits, underscores (``1_0``), surrounding text.
-    """
-    t = text.strip()
-    if not _NUMBER.fullmatch(t):
-        raise ValueError(f"not a number: {text!r} ({NUMBER_FORM})")
-    return float(t)
+NUMBER_FORM, parse_number = E.NUMBER_FORM, E.parse_number
 
 
 def _is_number(tok: str) -> bool:
@@ -1028,6 +1009,11 @@ Samples = Annotated[Optional[int], _opt("--samples", "Sobol samples of the count
 #: NumPy evaluates the expression's sub-terms one by one; the largest designs stay below it).
 VERIFY_TEMPORARIES = 32
 Seed = Annotated[Optional[int], _opt("--seed", "Seed of the search and of the region sampling (default 0).", _VERIFY)]
+BoxOpt = Annotated[
+    Optional[list[str]],
+    _opt("--box", "Bounds of one state for the search, the box proof and the region, STATE=LO:HI (repeatable; "
+         "default: the bounds in docs/verify.md).", _VERIFY, metavar="STATE=LO:HI"),
+]
 
 
 @dataclass(frozen=True)
@@ -1039,6 +1025,7 @@ class _VerifyOutput:
     samples: int | None
     seed: int | None
     max_memory: float | None = None
+    box: Mapping[str, tuple[float, float]] | None = None
 
 
 def verify_command(system: System) -> Callable[..., None]:
@@ -1047,13 +1034,18 @@ def verify_command(system: System) -> Callable[..., None]:
            if next(o for o in E.edge_options(system) if o.field == n).kind != "initial"]
 
     def handler(**kw: Any) -> None:
+        try:
+            box = E.parse_box(system, kw["box"] or (), NAMER) or None
+        except E.EdgeError as e:
+            raise edge_error(e) from None
         plant, controller, _ = build_system(system, kw)
         _verify(system.name, plant, controller, _VerifyOutput(kw["json_path"], kw["plot"], kw["samples"], kw["seed"],
-                                                              kw["max_memory"]))
+                                                              kw["max_memory"], box))
 
-    fields = [*own, ("json_path", JsonPath), ("plot", RegionPlot), ("samples", Samples), ("seed", Seed),
-              ("max_memory", MaxMemory)]
-    return make_command(fields, handler, f"Certify {system.title()}: V_dot <= 0 along the closed loop.")
+    fields = [*own, ("box", BoxOpt), ("json_path", JsonPath), ("plot", RegionPlot), ("samples", Samples),
+              ("seed", Seed), ("max_memory", MaxMemory)]
+    return make_command(fields, handler, f"Certify {system.title()}: V_dot <= 0 along the closed loop, and the "
+                        "stability it gives (exit 0 only for asymptotic stability, globally or on a certified region).")
 
 
 def _verify(system: str, plant: Any, controller: Any, opts: _VerifyOutput) -> None:
@@ -1084,7 +1076,7 @@ def _verify(system: str, plant: Any, controller: Any, opts: _VerifyOutput) -> No
     stderr = Console(stderr=True)
     with stderr.status(f"verifying {system} ..."):
         try:
-            cert = verify(plant, controller, search=search, region=region)
+            cert = verify(plant, controller, search=search, region=region, box=opts.box)
         except LasalleError as e:
             raise CliError(str(e)) from None
     _print_certificate(cert)
@@ -1107,7 +1099,7 @@ def _verify(system: str, plant: Any, controller: Any, opts: _VerifyOutput) -> No
     written = [str(p) for p in targets.values()]
     if written:
         _console().print(escape("wrote " + " and ".join(written)))
-    if not cert.proven:
+    if not cert.asymptotically_stable:
         raise typer.Exit(EXIT_NOT_CERTIFIED)
 
 
@@ -1150,9 +1142,49 @@ def _print_certificate(cert: Any) -> None:
                              f"{cert.search.starts} L-BFGS-B starts)"))
     if cert.region is not None:
         r = cert.region
-        head = f"region estimate: {{V <= {r.c:.6g}}}" if r.c > 0 else "region estimate: none"
+        head = f"region estimate (sampled): {{V <= {r.c:.6g}}}" if r.c > 0 else "region estimate (sampled): none"
         console.print(escape(f"{head}: {r.reason}"))
+    _print_stability(console, cert)
 
+
+_STATUS_STYLE = {"proven": "green", "refuted": "red", "unknown": "yellow", "not needed": "dim"}
+
+
+def _print_stability(console: Console, cert: Any) -> None:
+    """The premises of the stability argument, each with its outcome and how, then the conclusion."""
+    st = cert.stability
+    if st is None:
+        return
+    pos, rad = st.positivity, st.radial
+    vdot = {"refuted": "refuted: V_dot > 0 at the counterexample above",
+            "unknown": "unknown: neither shown nor refuted"}.get(cert.verdict.value, f"proven, {cert.scope}")
+    if st.box_proof is not None:
+        bp = st.box_proof
+        vdot += f" (interval branch and bound on the box: {bp.status.value}, {bp.boxes} sub-boxes)"
+    rows = [
+        ("V positive definite", pos.status.value, pos.argument),
+        ("V radially unbounded", rad.status.value, rad.argument),
+        ("V_dot <= 0", cert.verdict.value, vdot),
+        ("invariance (LaSalle)", st.invariance_status,
+         "V_dot < 0 except at x*, so LaSalle's step is not needed" if st.invariance_status == "not needed"
+         else st.invariance.argument),
+    ]
+    if st.level_set is not None:
+        ls = st.level_set
+        rows.append(("certified level set", ls.status.value, f"c = {ls.c:.6g}: {ls.reason}"))
+    table = Table(title="premises of the stability argument", title_justify="left")
+    table.add_column("premise")
+    table.add_column("outcome", justify="center")
+    table.add_column("how")
+    for name, status, how in rows:
+        table.add_row(escape(name), f"[{_STATUS_STYLE.get(status, 'white')}]{escape(status)}[/]", escape(str(how)))
+    console.print(table)
+    style = "bold green" if cert.asymptotically_stable else "bold yellow"
+    conclusion = cert.conclusion
+    if st.stability.c is not None and "{V <= c}" in conclusion:
+        conclusion = conclusion.replace("{V <= c}", f"{{V <= {st.stability.c:.6g}}}")
+    console.print(f"conclusion: [{style}]{escape(conclusion)}[/]")
+    console.print(escape(f"argument: {cert.argument}"))
 
 # ---------------------------------------------------------------------------------------------
 # lasalle systems

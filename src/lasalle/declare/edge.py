@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -513,3 +514,60 @@ def _rename(message: str, namer: Namer) -> str:
     """A library message with its first word, a field name, as the edge writes it."""
     head, _, rest = message.partition(" ")
     return f"{namer.name(head)} {rest}" if head.isidentifier() else message
+
+
+def parse_box(system: System, texts: Sequence[str], namer: Namer | None = None, field: str = "box"
+              ) -> dict[str, tuple[float, float]]:
+    """``{"dq": (-5.0, 5.0)}`` from ``["dq=-5:5", ...]`` (``verify --box NAME=LO:HI``).
+
+    Raises
+    ------
+    EdgeError
+        For a name that is not a state (the message lists them), ``LO >= HI``, a bound that is
+        not a finite number, a state given twice, or text not of the form ``NAME=LO:HI``.
+    """
+    namer = namer or CliNamer()
+    states = system.plant.state_names
+    out: dict[str, tuple[float, float]] = {}
+    for text in texts:
+        name, eq, spec = str(text).partition("=")
+        name = name.strip()
+        parts = spec.split(":")
+        if not eq or not name or len(parts) != 2:
+            raise EdgeError(f"{namer.name(field)} is written STATE=LO:HI (e.g. {states[0]}=-1:1); got {text!r}", field)
+        if name not in states:
+            raise EdgeError(f"{namer.name(field)} {text}: {name!r} is not a state of {system.name}; the states are "
+                            f"{', '.join(states)}", field)
+        try:
+            lo, hi = (parse_number(p) for p in parts)
+        except ValueError:
+            raise EdgeError(f"{namer.name(field)} {text}: LO and HI must be numbers ({NUMBER_FORM})", field) from None
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise EdgeError(f"{namer.name(field)} {text}: the bounds must be finite; got [{lo:g}, {hi:g}]", field)
+        if not lo < hi:
+            raise EdgeError(f"{namer.name(field)} {text}: LO must be < HI; got [{lo:g}, {hi:g}]", field)
+        if name in out:
+            raise EdgeError(f"{namer.name(field)} {name} was given twice", field)
+        out[name] = (lo, hi)
+    return out
+
+
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|inf|infinity|nan)", re.IGNORECASE)
+
+#: How a number is written, for the messages.
+NUMBER_FORM = "numbers are written with ASCII digits, e.g. 10, -0.5, 1e-3"
+
+
+def parse_number(text: str) -> float:
+    """``text`` as a float, written in ASCII (``10``, ``-0.5``, ``1e-3``, ``inf``, ``nan``).
+
+    Raises
+    ------
+    ValueError
+        For anything else, including what ``float`` alone would take: full-width or other
+        Unicode digits, underscores (``1_0``), surrounding text.
+    """
+    t = text.strip()
+    if not _NUMBER.fullmatch(t):
+        raise ValueError(f"not a number: {text!r} ({NUMBER_FORM})")
+    return float(t)
