@@ -33,7 +33,7 @@ JIT_OPTIONS: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
 INLINE_OPTIONS: dict[str, Any] = dict(JIT_OPTIONS, inline="always")
 #: Formulas compiled into generated glue: inlined, never cached on their own (the glue's
 #: entry point is cached, keyed by the sources it is made from).
-FORMULA_OPTIONS: dict[str, Any] = dict(error_model="numpy", nogil=True, inline="always")
+FORMULA_OPTIONS: dict[str, Any] = dict(error_model="numpy", nogil=True, forceinline=True)
 
 formula = njit(**JIT_OPTIONS)
 
@@ -49,7 +49,7 @@ def source_digest() -> str:
     """SHA-256 of lasalle's sources that compiled code is made from (memoised per process)."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    files = [root / "_formula.py", root / "vmath.py"] + [p for d in COMPILED_PACKAGES for p in (root / d).rglob("*.py")]
+    files = [root / "_formula.py", root / "vmath.py", root / "_npscalar.py"] + [p for d in COMPILED_PACKAGES for p in (root / d).rglob("*.py")]
     for path in sorted(files):
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())

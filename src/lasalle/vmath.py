@@ -100,7 +100,7 @@ __all__ = [
 #: Numba options of every function here.  ``inline="always"`` inlines at Numba-IR level, so the
 #: caller's own fast-math flags and error model apply to the inlined code; the results do not
 #: depend on them (exactness-critical steps are intrinsics).
-OPTIONS = dict(inline="always", fastmath={"contract"}, error_model="numpy", nogil=True, cache=True)
+OPTIONS = dict(forceinline=True, fastmath={"contract"}, error_model="numpy", nogil=True, cache=True)
 _vjit = _njit(**OPTIONS)
 _abs = builtins.abs
 
@@ -156,7 +156,7 @@ def lanes() -> int:
 
 
 # ---------------------------------------------------------------------------------------------
-# Intrinsics: FMA, a product no caller can contract, bit casts
+# Intrinsics: FMA, a product no caller can contract, bit casts, a select
 # ---------------------------------------------------------------------------------------------
 @_intrinsic
 def _fma(typingctx, a, b, c):
@@ -198,6 +198,29 @@ def _from_bits(typingctx, i):
 
     def codegen(context, builder, signature, args):
         return builder.bitcast(args[0], _ir.DoubleType())
+
+    return sig, codegen
+
+
+@_intrinsic
+def _sel(typingctx, cond, a, b):
+    """``a`` if ``cond`` else ``b`` as one LLVM ``select`` (both already computed).
+
+    A conditional expression would do the same in one more basic block per choice; the blocks
+    are what makes Numba slow to inline these functions (its inliner copies the caller's
+    variables once per block), and what LLVM has to turn back into selects to vectorise."""
+    if not isinstance(a, (_types.Number, _types.Boolean)) or not isinstance(b, (_types.Number, _types.Boolean)):
+        return None
+    ty = typingctx.unify_pairs(a, b)
+    if ty is None:
+        return None
+    sig = ty(cond, a, b)
+
+    def codegen(context, builder, signature, args):
+        c = context.cast(builder, args[0], signature.args[0], _types.boolean)
+        x = context.cast(builder, args[1], signature.args[1], signature.return_type)
+        y = context.cast(builder, args[2], signature.args[2], signature.return_type)
+        return builder.select(c, x, y)
 
     return sig, codegen
 
@@ -319,13 +342,13 @@ def sincos(x):
     x = float(x)
     sr, cr, q = _sincos_reduced(x)
     odd = (q == 1.0) | (q == -1.0)
-    s = cr if odd else sr
-    c = sr if odd else cr
-    s = -s if (q < 0.0) | (q > 1.5) else s
-    c = -c if (q > 0.5) | (q < -1.5) else c
-    s = x if _abs(x) < _TINY_TRIG else s
+    s = _sel(odd, cr, sr)
+    c = _sel(odd, sr, cr)
+    s = _sel((q < 0.0) | (q > 1.5), -s, s)
+    c = _sel((q > 0.5) | (q < -1.5), -c, c)
+    s = _sel(_abs(x) < _TINY_TRIG, x, s)
     big = not (_abs(x) <= TRIG_MAX)  # also inf and NaN
-    return (nan if big else s), (nan if big else c)
+    return _sel(big, nan, s), _sel(big, nan, c)
 
 
 @_vjit
@@ -346,11 +369,11 @@ def tan(x):
     x = float(x)
     sr, cr, q = _sincos_reduced(x)
     odd = (q == 1.0) | (q == -1.0)
-    num = -cr if odd else sr
-    den = sr if odd else cr
+    num = _sel(odd, -cr, sr)
+    den = _sel(odd, sr, cr)
     t = num / den
-    t = nan if _abs(x) > TRIG_MAX else t
-    return x if _abs(x) < _TINY_TRIG else t
+    t = _sel(_abs(x) > TRIG_MAX, nan, t)
+    return _sel(_abs(x) < _TINY_TRIG, x, t)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -397,8 +420,8 @@ def _exp_reduced(x):
 @_vjit
 def _exp_scaled(x, m):
     """``e^x * 2^m`` for an int64 ``|m| <= 2``, with IEEE overflow, underflow and subnormals."""
-    x = 711.0 if x > 711.0 else x  # NaN passes both clamps
-    x = -746.0 if x < -746.0 else x
+    x = _sel(x > 711.0, 711.0, x)  # NaN passes both clamps
+    x = _sel(x < -746.0, -746.0, x)
     k, r, r_lo, q = _exp_reduced(x)
     h = 1.0 + r  # fast two-sum: 1 + r = h + l exactly
     l = r - (h - 1.0)
@@ -419,17 +442,17 @@ def exp(x):
 def expm1(x):
     """``e^x - 1``, accurate near 0; within 1 ulp (measured 0.87); ``expm1(-inf) = -1``."""
     x = float(x)
-    xc = 710.0 if x > 710.0 else x
-    xc = -40.0 if xc < -40.0 else xc
+    xc = _sel(x > 710.0, 710.0, x)
+    xc = _sel(xc < -40.0, -40.0, xc)
     k, r, r_lo, q = _exp_reduced(xc)
     ki = _int(k)  # -58 <= k <= 1024
     # 1 - 2^-k = c + c_lo: c exact for k <= 53, else 1 with the tail -2^-k apart
-    c = 1.0 - _pow2(-ki) if ki <= 53 else 1.0
-    c_lo = -_pow2(-(1000 if ki > 1000 else ki)) if ki > 53 else 0.0
+    c = _sel(ki <= 53, 1.0 - _pow2(-ki), 1.0)
+    c_lo = _sel(ki > 53, -_pow2(-_sel(ki > 1000, 1000, ki)), 0.0)
     h, l = _two_sum(c, r)
     k1 = ki >> 1
     y = (h + (l + (q + c_lo))) * _pow2(k1) * _pow2(ki - k1)  # (e^r - 2^-k) 2^k
-    return x if _abs(x) < 2.0**-54 else y
+    return _sel(_abs(x) < 2.0**-54, x, y)
 
 
 # Cephes tanh: tanh x = x + x^3 P(x^2)/Q(x^2) for |x| < 0.625
@@ -448,10 +471,10 @@ def tanh(x):
     a = _abs(x)
     z = x * x
     small = x + x * z * ((_TP2 + z * (_TP1 + z * _TP0)) / (_TQ3 + z * (_TQ2 + z * (_TQ1 + z))))
-    ac = 22.0 if a > 22.0 else a  # tanh rounds to 1 above 19.06; NaN passes
+    ac = _sel(a > 22.0, 22.0, a)  # tanh rounds to 1 above 19.06; NaN passes
     large = 1.0 - 2.0 / (_exp_scaled(2.0 * ac, 0) + 1.0)
-    t = small if a < 0.625 else _copysign(large, x)
-    return x if a < 2.0**-28 else t
+    t = _sel(a < 0.625, small, _copysign(large, x))
+    return _sel(a < 2.0**-28, x, t)
 
 
 @_vjit
@@ -459,15 +482,15 @@ def sinh(x):
     """Hyperbolic sine (fdlibm's forms); within 3 ulp (measured 1.8); +-inf beyond +-710.48."""
     x = float(x)
     a = _abs(x)
-    ac = 22.0 if a > 22.0 else a
+    ac = _sel(a > 22.0, 22.0, a)
     t = expm1(ac)
     u = t / (t + 1.0)
     small = 0.5 * (2.0 * t - t * u)  # |x| < 1
     mid = 0.5 * (t + u)  # 1 <= |x| < 22
     big = _exp_scaled(a, -1)  # e^|x| / 2, exact scaling up to the overflow threshold
-    s = small if a < 1.0 else (mid if a < 22.0 else big)
+    s = _sel(a < 1.0, small, _sel(a < 22.0, mid, big))
     s = _copysign(s, x)
-    return x if a < 2.0**-28 else s
+    return _sel(a < 2.0**-28, x, s)
 
 
 @_vjit
@@ -521,14 +544,14 @@ def log(x):
     """Natural logarithm; within 1 ulp (measured 0.83); ``log(0) = -inf``, ``log(x < 0) = nan``."""
     x = float(x)
     sub = x < 2.2250738585072014e-308
-    xs = x * 18014398509481984.0 if sub else x  # * 2^54: subnormals become normal
+    xs = _sel(sub, x * 18014398509481984.0, x)  # * 2^54: subnormals become normal
     f, k = _split(_bits(xs))
-    k = k - 54.0 if sub else k
+    k = _sel(sub, k - 54.0, k)
     y = _log1p_kernel(f, k, 0.0)
-    y = x if x == inf else y
-    y = -inf if x == 0.0 else y
-    y = nan if x < 0.0 else y
-    return x if x != x else y
+    y = _sel(x == inf, x, y)
+    y = _sel(x == 0.0, -inf, y)
+    y = _sel(x < 0.0, nan, y)
+    return _sel(x != x, x, y)
 
 
 _LOG1P_HI = float.fromhex("0x1.a827a00000000p-2")  # musl: 1 + x < sqrt(2) (high word 0x3fda827a)
@@ -541,17 +564,17 @@ def log1p(x):
     x = float(x)
     u = 1.0 + x
     fu, k = _split(_bits(u))
-    cn = (1.0 - (u - x)) if k >= 2.0 else (x - (u - 1.0))
-    c = cn / u if k < 54.0 else 0.0  # log(1 + x) - log(u), to first order
+    cn = _sel(k >= 2.0, 1.0 - (u - x), x - (u - 1.0))
+    c = _sel(k < 54.0, cn / u, 0.0)  # log(1 + x) - log(u), to first order
     near = (x < _LOG1P_HI) & (x >= _LOG1P_LO)  # 1 + x in [sqrt(2)/2, sqrt(2)): no reduction
-    f = x if near else fu
-    k = 0.0 if near else k
-    c = 0.0 if near else c
+    f = _sel(near, x, fu)
+    k = _sel(near, 0.0, k)
+    c = _sel(near, 0.0, c)
     y = _log1p_kernel(f, k, c)
-    y = x if x == inf else y
-    y = -inf if x == -1.0 else y
-    y = nan if x < -1.0 else y
-    return x if (x != x) | (_abs(x) < 2.0**-53) else y
+    y = _sel(x == inf, x, y)
+    y = _sel(x == -1.0, -inf, y)
+    y = _sel(x < -1.0, nan, y)
+    return _sel((x != x) | (_abs(x) < 2.0**-53), x, y)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -578,11 +601,11 @@ def _atan_pos(a):
     """Cephes ``atan`` for ``a >= 0`` (or NaN), ``a = inf`` included."""
     big = a > _T3P8
     mid = (a > 0.66) & (a <= _T3P8)
-    num = -1.0 if big else (a - 1.0 if mid else a)
-    den = a if big else (a + 1.0 if mid else 1.0)
+    num = _sel(big, -1.0, _sel(mid, a - 1.0, a))
+    den = _sel(big, a, _sel(mid, a + 1.0, 1.0))
     t = num / den
-    y0 = _PIO2 if big else (_PIO4 if mid else 0.0)
-    more = _MOREBITS if big else (0.5 * _MOREBITS if mid else 0.0)
+    y0 = _sel(big, _PIO2, _sel(mid, _PIO4, 0.0))
+    more = _sel(big, _MOREBITS, _sel(mid, 0.5 * _MOREBITS, 0.0))
     z = t * t
     p = (((_AP0 * z + _AP1) * z + _AP2) * z + _AP3) * z + _AP4
     q = ((((z + _AQ0) * z + _AQ1) * z + _AQ2) * z + _AQ3) * z + _AQ4
@@ -594,7 +617,7 @@ def arctan(x):
     """Inverse tangent [rad] in [-pi/2, pi/2]; within 2 ulp (measured 0.92)."""
     x = float(x)
     y = _copysign(_atan_pos(_abs(x)), x)
-    return x if (x != x) | (_abs(x) < 2.0**-28) else y
+    return _sel((x != x) | (_abs(x) < 2.0**-28), x, y)
 
 
 _PI_HI = math.pi
@@ -611,20 +634,20 @@ def arctan2(y, x):
     ax = _abs(x)
     ay = _abs(y)
     swap = ay > ax
-    mx = ay if swap else ax
-    mn = ax if swap else ay
+    mx = _sel(swap, ay, ax)
+    mn = _sel(swap, ax, ay)
     both_inf = (mx == inf) & (mn == inf)
     t = mn / mx
-    t = 1.0 if both_inf else t
-    t = 0.0 if mx == 0.0 else t
+    t = _sel(both_inf, 1.0, t)
+    t = _sel(mx == 0.0, 0.0, t)
     a = _atan_pos(t)
     # base + sgn a with base = 0, pi/2 (swapped) or pi (x < 0, not swapped); pi/2 + a when both
     neg = _bits(x) < 0
-    base_hi = _PIO2_HI if swap else (_PI_HI if neg else 0.0)
-    base_lo = _PIO2_LO if swap else (_PI_LO if neg else 0.0)
-    a = -a if swap != neg else a
+    base_hi = _sel(swap, _PIO2_HI, _sel(neg, _PI_HI, 0.0))
+    base_lo = _sel(swap, _PIO2_LO, _sel(neg, _PI_LO, 0.0))
+    a = _sel(swap != neg, -a, a)
     r = _copysign(base_hi + (a + base_lo), y)
-    return y + x if (x != x) | (y != y) else r
+    return _sel((x != x) | (y != y), y + x, r)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -651,7 +674,7 @@ def minimum(a, b):
     """Smaller of ``a, b``; NaN if either is NaN (NumPy's ``minimum``)."""
     a = float(a)
     b = float(b)
-    return a if (a < b) | (a != a) else b
+    return _sel((a < b) | (a != a), a, b)
 
 
 @_vjit
@@ -659,7 +682,7 @@ def maximum(a, b):
     """Larger of ``a, b``; NaN if either is NaN (NumPy's ``maximum``)."""
     a = float(a)
     b = float(b)
-    return a if (a > b) | (a != a) else b
+    return _sel((a > b) | (a != a), a, b)
 
 
 @_vjit
@@ -667,7 +690,7 @@ def fmin(a, b):
     """Smaller of ``a, b``, ignoring a NaN (NumPy's ``fmin``)."""
     a = float(a)
     b = float(b)
-    return a if (a < b) | (b != b) else b
+    return _sel((a < b) | (b != b), a, b)
 
 
 @_vjit
@@ -675,7 +698,7 @@ def fmax(a, b):
     """Larger of ``a, b``, ignoring a NaN (NumPy's ``fmax``)."""
     a = float(a)
     b = float(b)
-    return a if (a > b) | (b != b) else b
+    return _sel((a > b) | (b != b), a, b)
 
 
 @_vjit
@@ -688,8 +711,8 @@ def clip(x, lo, hi):
 def sign(x):
     """-1, 0 or 1 by the sign of ``x`` (``sign(-0.0) = 0.0``, ``sign(nan) = nan``)."""
     x = float(x)
-    s = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-    return x if x != x else s
+    s = _sel(x > 0.0, 1.0, _sel(x < 0.0, -1.0, 0.0))
+    return _sel(x != x, x, s)
 
 
 @_vjit
@@ -701,7 +724,7 @@ def copysign(a, b):
 @_vjit
 def where(cond, a, b):
     """``a`` if ``cond`` else ``b``, for scalars (a select)."""
-    return a if cond else b
+    return _sel(cond, a, b)
 
 
 @_vjit
@@ -831,3 +854,12 @@ def hypot(a, b):
 def cbrt(x):
     """NumPy's ``cbrt`` (libm; not vectorisable)."""
     return _np.cbrt(x)
+
+
+def __getattr__(name: str):
+    """Any other name is NumPy's (``np.linalg``, ``np.array``, ``np.dot``), so that a formula
+    that uses one still compiles with ``np`` bound to this module (as libm or NumPy code, not
+    vectorised)."""
+    if name.startswith("__"):
+        raise AttributeError(name)
+    return getattr(_np, name)
