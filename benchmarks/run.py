@@ -15,11 +15,27 @@ of 10-s two-link closed-loop runs at rtol 1e-6 (atol 1e-9, outputs every 1 s) fo
 their ratios, the agreement of the final states, and the time to a first result in a fresh
 process with a cold and with a warm Numba cache.  Targets (issue 2): >= 12 000 runs/s, >= 200x
 the solve_ivp loop, first result < 3 s warm and < 10 s cold.
+
+The lane-parallel kernel (issue 12), all interleaved in rounds, best of each:
+
+* two-link, final states only (``t_eval = [t_final]``, as the C program writes them): the lane
+  path (``simulate(..., lanes=True)``), the scalar path (``lanes=False``), the previous
+  release's kernel and a scalar C Dormand-Prince with scipy RK45's norm and step control
+  (``benchmarks/c_baseline.py``: ``cc -O3 -march=native -fopenmp``, 2 threads; with and without
+  ``-ffp-contract``); ratios against each, their final states compared.  Targets: >= 4x C and
+  >= 4x the previous kernel (stretch 8x C);
+* the rigid body in MRP with shadow switches and the scalar arm: lane vs scalar path vs the
+  previous release, and the two-link on simulate's default 1001-point output grid;
+* one run (the page's and the report's single runs): latency of the default path against the
+  previous release;
+* the first result of a lane batch (64 runs) in a fresh process, cold and warm.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import math
 import os
 import subprocess
@@ -150,6 +166,158 @@ def first_result_times() -> tuple[float, float]:
     return times[0], times[1]
 
 
+def _best_of(variants: dict, rounds: int) -> tuple[dict[str, float], dict]:
+    """Seconds of each variant (best of ``rounds``, interleaved) and each one's last result."""
+    best = {k: math.inf for k in variants}
+    last = {}
+    for _ in range(rounds):
+        for k, fn in variants.items():
+            t0 = time.perf_counter()
+            out = fn()
+            dt = getattr(out, "seconds", None) or (time.perf_counter() - t0)
+            best[k] = min(best[k], dt)
+            last[k] = out
+    return best, last
+
+
+def lanes_two_link(x0: np.ndarray, rounds: int = 5) -> None:
+    """Issue 12's workload: 10-s two-link runs, final states only, against the baselines."""
+    sys.path.insert(0, os.path.dirname(__file__))
+    import c_baseline
+    import previous
+
+    arm, ctrl = L.TwoLinkArm(), L.PassivityArm()
+    solver = L.Dopri5(rtol=RTOL, atol=ATOL)
+    te = np.array([T_FINAL])
+    variants = {
+        "lasalle lane path": lambda: L.simulate(arm, ctrl, x0, T_FINAL, solver=solver, t_eval=te, lanes=True),
+        "lasalle scalar path": lambda: L.simulate(arm, ctrl, x0, T_FINAL, solver=solver, t_eval=te, lanes=False),
+    }
+    try:
+        P = previous.load()
+        pa, pc = P.TwoLinkArm(), P.PassivityArm()
+        variants["previous release"] = lambda: P.simulate(pa, pc, x0, T_FINAL, solver=P.Dopri5(rtol=RTOL, atol=ATOL),
+                                                          t_eval=te)
+    except RuntimeError as e:
+        print(f"previous-release kernel: skipped ({e})")
+    for fn in variants.values():  # compile (or load) every variant before timing
+        fn()
+    try:
+        with contextlib.ExitStack() as stack:
+            for label, contract in (("scalar C -O3", False), ("scalar C -O3 FMA", True)):
+                c = stack.enter_context(c_baseline.build(contract=contract))
+                variants[label] = (lambda c=c: c.run(x0, rtol=RTOL, atol=ATOL, t_final=T_FINAL, threads=2))
+            best, last = _best_of(variants, rounds)
+    except c_baseline.CompilerError as e:
+        print(f"C baseline: skipped ({e})")
+        best, last = _best_of(variants, rounds)
+    from lasalle import vmath
+
+    W = vmath.lanes()
+    print(f"two-link, {len(x0)} runs, final states only, interleaved rounds (best of {rounds}); lanes W = {W}:")
+    lane = best["lasalle lane path"]
+    for k, v in best.items():
+        ratio = "" if k == "lasalle lane path" else f"   lane path / this = {v / lane:5.2f}x"
+        print(f"  {k:22s} {len(x0) / v:9.0f} runs/s{ratio}")
+    ref = last["lasalle lane path"]
+    for k in ("lasalle scalar path", "previous release", "scalar C -O3"):
+        if k in last:
+            o = last[k]
+            x = o.x[:, -1] if o.x.ndim == 3 else o.x
+            steps = o.n_steps
+            print(f"  vs {k:20s}: max |final state difference| {np.abs(ref.x[:, -1] - x).max():.1e}, "
+                  f"same accepted steps in {np.mean(ref.n_steps == steps):.1%} of runs")
+    if "scalar C -O3" in best:
+        print(f"  targets: lane path >= 4x C: {best['scalar C -O3'] / lane:.2f}x; >= 4x the previous kernel: "
+              + (f"{best['previous release'] / lane:.2f}x" if "previous release" in best else "n/a"))
+
+
+def lanes_other_systems(runs: int, rounds: int = 3) -> None:
+    """The rigid body (MRP, shadow switches), the scalar arm, and the two-link with dense output."""
+    sys.path.insert(0, os.path.dirname(__file__))
+    import previous
+
+    try:
+        P = previous.load()
+    except RuntimeError:
+        P = None
+    rng = np.random.default_rng(1)
+    cases = []
+    axis = rng.normal(size=(runs, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = rng.uniform(0.0, np.pi, (runs, 1))
+    x_rb = np.hstack([np.tan(angle / 4) * axis, rng.uniform(-1.0, 1.0, (runs, 3))])
+    cases.append(("rigid body, MRP, shadow switches, 20 s, 201 points", lambda lib: (lib.RigidBody(kinematics=lib.MRP()),
+                 lib.PassivityAttitude()), x_rb, 20.0, np.linspace(0.0, 20.0, 201)))
+    x_sa = np.column_stack([rng.uniform(-2.0, 2.0, runs), rng.uniform(-1.0, 1.0, runs), rng.uniform(-3.0, 3.0, runs)])
+    cases.append(("scalar arm, report law, 10 s, 201 points", lambda lib: (lib.ScalarArm(), lib.BacksteppingScalarArm()),
+                  x_sa, 10.0, np.linspace(0.0, 10.0, 201)))
+    cases.append(("two-link, 10 s, default 1001 points", lambda lib: (lib.TwoLinkArm(), lib.PassivityArm()),
+                  initial_states(runs), T_FINAL, None))
+    for title, make, x0, tf, te in cases:
+        plant, ctrl = make(L)
+        variants = {
+            "lane path": functools.partial(L.simulate, plant, ctrl, x0, tf, t_eval=te, lanes=True),
+            "scalar path": functools.partial(L.simulate, plant, ctrl, x0, tf, t_eval=te, lanes=False),
+        }
+        if P is not None:
+            variants["previous release"] = functools.partial(P.simulate, *make(P), x0, tf, t_eval=te)
+        for fn in variants.values():
+            fn()
+        best, last = _best_of(variants, rounds)
+        lane = best["lane path"]
+        parts = [f"{k} {runs / v:.0f} runs/s" + ("" if k == "lane path" else f" ({v / lane:.2f}x)")
+                 for k, v in best.items()]
+        dx = np.nanmax(np.abs(last["lane path"].x - last["scalar path"].x))
+        print(f"{title}: " + ", ".join(parts) + f"; lane vs scalar path max |dx| {dx:.1e}, statuses equal: "
+              f"{bool(np.all(last['lane path'].status == last['scalar path'].status))}")
+
+
+def single_run_latency(rounds: int = 30) -> None:
+    """One two-link run of 10 s on the default grid: this release's default path vs the previous."""
+    sys.path.insert(0, os.path.dirname(__file__))
+    import previous
+
+    x0 = [[1.0, 2.0, 0.0, 0.0]]
+    variants = {"this release": lambda: L.simulate(L.TwoLinkArm(), L.PassivityArm(), x0, T_FINAL)}
+    try:
+        P = previous.load()
+        variants["previous release"] = lambda: P.simulate(P.TwoLinkArm(), P.PassivityArm(), x0, T_FINAL)
+    except RuntimeError:
+        pass
+    for fn in variants.values():
+        fn()
+    times = {k: [] for k in variants}
+    for _ in range(rounds):
+        for k, fn in variants.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    print("one run (batch of 1, default path), median of " + str(rounds) + ": "
+          + ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in med.items())
+          + (f"; ratio {med['this release'] / med['previous release']:.2f} (target <= 1)" if len(med) == 2 else ""))
+
+
+_FIRST_LANES = (
+    "import time; t0 = time.perf_counter(); import numpy as np; import lasalle as L; "
+    "L.simulate(L.TwoLinkArm(), L.PassivityArm(), np.tile([[1.0, 2.0, 0.0, 0.0]], (64, 1)), 10.0, lanes=True); "
+    "print(time.perf_counter() - t0)"
+)
+
+
+def first_lane_result_times() -> tuple[float, float]:
+    """Seconds to a first lane-path result (64 runs) in a fresh process: cold caches, then warm."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, LASALLE_CACHE_DIR=cache)
+        times = []
+        for _ in range(2):
+            out = subprocess.run([sys.executable, "-c", _FIRST_LANES], env=env, capture_output=True, text=True,
+                                 check=True)
+            times.append(float(out.stdout.strip().splitlines()[-1]))
+    return times[0], times[1]
+
+
 def machine_reference() -> float:
     """Nanoseconds per iteration of a compiled libm ``cos`` loop: this machine's speed right now.
 
@@ -203,6 +371,14 @@ def main() -> None:
         print("python-control          not installed (pip install control) - skipped")
     else:
         print(f"python-control          {rate_ct:10.1f} runs/s   ratio {rate / rate_ct:7.0f}x")
+    print()
+    print("--- the lane-parallel kernel (issue 12) ---")
+    lanes_two_link(x0)
+    lanes_other_systems(max(64, args.runs // 5))
+    single_run_latency()
+    cold, warm = first_lane_result_times()
+    print(f"first lane-path result (64 runs) in a fresh process: cold caches {cold:.1f} s, warm {warm:.2f} s "
+          "(targets: cold < 10 s, warm < 3 s)")
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lasalle as L
-from lasalle import Controller, DeclarationError, Input, Param, ParameterError, Plant, State
+from lasalle import Controller, DeclarationError, Input, Param, ParameterError, Plant, State, vmath
 from lasalle._formula import jit, pure
 from lasalle.declare.formulas import sympy_namespace
 from lasalle.declare.registry import RegistryError, discover
@@ -514,13 +514,15 @@ SYMPY = sympy_namespace()
 
 
 def _three(fn, args_num, args_sym, subs):
-    """The formula on NumPy floats, compiled, and on SymPy symbols evaluated at the same point."""
+    """The formula on NumPy floats, compiled (on libm, the scalar path's; on lasalle.vmath, the
+    lane path's), and on SymPy symbols evaluated at the same point."""
     a = np.atleast_1d(np.asarray(pure(fn)(*args_num), dtype=np.float64))
     b = np.atleast_1d(np.asarray(jit(fn)(*args_num), dtype=np.float64))
+    v = np.atleast_1d(np.asarray(jit(fn, namespace=vmath)(*args_num), dtype=np.float64))
     s = pure(fn, SYMPY, constant=lambda c: sp.Rational(repr(c)))(*args_sym)
     s = s if isinstance(s, tuple) else (s,)
     c = np.array([float(sp.N(sp.sympify(e).xreplace(subs), 30)) for e in s])
-    return a, b, c
+    return a, b, v, c
 
 
 CASES = [
@@ -534,9 +536,10 @@ CASES = [
 @given(st.integers(0, 2**20), st.sampled_from(range(len(CASES))))
 def test_numpy_compiled_and_sympy_agree(seed, case):
     """At random declared parameters and states.  Bound: each back-end rounds the same
-    operations (NumPy and Numba call the same libm; SymPy is exact at 30 digits), so the three
-    differ by a few ulps of the largest intermediate term: 1e-10 relative to 1 + |terms| is a
-    loose bound for these O(1e3) sums of O(1)..O(100) terms."""
+    operations (NumPy and Numba call the same libm, lasalle.vmath's functions are within 3 ulps
+    of it: tests/test_vmath.py; SymPy is exact at 30 digits), so they differ by a few ulps of
+    the largest intermediate term: 1e-10 relative to 1 + |terms| is a loose bound for these
+    O(1e3) sums of O(1)..O(100) terms."""
     plant_cls, ctrl_cls, n, pr, cr = CASES[case]
     rng = np.random.default_rng(seed)
     plant = plant_cls(**{k: float(rng.uniform(*r)) for k, r in pr.items()})
@@ -552,10 +555,11 @@ def test_numpy_compiled_and_sympy_agree(seed, case):
         (ctrl_cls.formula("control"), (P, C, x), (Ps, Cs, xs)),
         (ctrl_cls.formula("storage"), (P, C, x), (Ps, Cs, xs)),
     ):
-        a, b, c = _three(fn, num, sym, subs)
+        a, b, v, c = _three(fn, num, sym, subs)
         scale = 1.0 + np.abs(c)
         assert np.all(np.abs(a - c) <= 1e-10 * scale), (fn.__name__, a, c)
         assert np.all(np.abs(b - c) <= 1e-10 * scale), (fn.__name__, b, c)
+        assert np.all(np.abs(v - c) <= 1e-10 * scale), (fn.__name__, "vmath", v, c)
 
 
 def test_V_dot_is_derived_along_the_closed_loop(system):

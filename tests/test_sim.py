@@ -851,20 +851,23 @@ def test_single_run_is_not_squeezed(plant, ctrl, x0):
     assert traj.n_runs == 1 and traj.ok.tolist() == [True]
 
 
-def test_large_batch_on_threads_equals_runs_alone():
+@pytest.mark.parametrize("lanes", [True, False], ids=["lane path", "scalar path"])
+def test_large_batch_on_threads_equals_runs_alone(lanes):
     """100 random runs (more than the threading threshold of any small core count), each
-    adaptive with its own step sequence, equal the same runs simulated one at a time."""
+    adaptive with its own step sequence, equal the same runs simulated one at a time on the
+    same path, bit for bit (the default takes the lane path for the batch and the scalar path
+    for a run alone, whose maths rounds differently: tests/test_lanes_simulate.py)."""
     rng = np.random.default_rng(7)
     x0 = np.column_stack([rng.uniform(-np.pi, np.pi, (100, 2)), rng.uniform(-3, 3, (100, 2))])
     plant, ctrl = TwoLinkArm(), PassivityArm()
     te = np.linspace(0.0, 2.0, 21)
-    batch = simulate(plant, ctrl, x0, 2.0, t_eval=te)
+    batch = simulate(plant, ctrl, x0, 2.0, t_eval=te, lanes=lanes)
     assert batch.x.shape == (100, 21, 4) and np.all(batch.status == Status.OK)
     assert np.ptp(batch.n_steps) > 0  # the runs do adapt independently
     for i in range(100):
-        alone = simulate(plant, ctrl, x0[i : i + 1], 2.0, t_eval=te)
-        np.testing.assert_allclose(batch.x[i], alone.x[0], rtol=1e-14, atol=1e-14)
-        np.testing.assert_allclose(batch.V[i], alone.V[0], rtol=1e-14, atol=1e-14)
+        alone = simulate(plant, ctrl, x0[i : i + 1], 2.0, t_eval=te, lanes=lanes)
+        np.testing.assert_array_equal(batch.x[i], alone.x[0])
+        np.testing.assert_array_equal(batch.V[i], alone.V[0])
         assert batch.n_steps[i] == alone.n_steps[0] and batch.n_rejected[i] == alone.n_rejected[0]
 
 

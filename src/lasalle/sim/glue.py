@@ -7,8 +7,14 @@ routes numbers between the kernel's tuples and the declared formulas:
   ``event(pp, x) -> g``, ``switch(pp, x_array)`` (in place), ``supply(pp, pc, x, u) -> s``
   (NaN where the design makes no passivity claim), each rebuilding the formulas' named
   parameters (``p.m``, ``c.Kp[0][1]``) from the flat parameter tuple, all inlined;
-* ``run(lo, hi, PP, PC, X0, ...)``, the entry point: the generic stepper of
-  :mod:`lasalle.sim._kernel` with the tuple lengths as literals.
+* ``run(lo, hi, PP, PC, X0, ...)``, the scalar entry point: the generic stepper of
+  :mod:`lasalle.sim._kernel` with the tuple lengths as literals, its formulas compiled with
+  ``np`` bound to :mod:`lasalle._npscalar` (NumPy: libm's transcendentals);
+* ``run_lanes(...)``, the lane entry point: :mod:`lasalle.sim._lanes` with ``W =``
+  :func:`lasalle.vmath.lanes` runs a step, its own copies of the six functions (``vplant`` ...)
+  compiled with ``np`` bound to :mod:`lasalle.vmath`, so that the stage pass vectorises.
+
+Each entry compiles on its first call only.
 
 No physics is written here and no system is named: every pair gets the same treatment.
 
@@ -40,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import vmath
+from .. import _npscalar, vmath
 from .._formula import jit, source_digest, source_files
 from ..declare.base import Controller, Plant, render
 from ..errors import DeclarationError, IncompatibleSystemError
@@ -58,10 +64,16 @@ class Glue:
     Attributes
     ----------
     run : numba dispatcher
-        ``run(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored)``.
+        ``run(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored)``:
+        the scalar path (one run at a time; formulas on NumPy/libm).
+    run_lanes : numba dispatcher
+        The same arguments: the lane path (:mod:`lasalle.sim._lanes`, ``lanes`` runs at a
+        time; formulas on :mod:`lasalle.vmath`).
+    lanes : int
+        The lanes of ``run_lanes`` (:func:`lasalle.vmath.lanes` when generated).
     module : module
         The generated module (``control``, ``plant``, ``storage``, ``event``, ``switch``,
-        ``supply``).
+        ``supply``, and the lane path's ``vcontrol``, ``vplant`` ...).
     n, m, NP, NC : int
         States, inputs, and the lengths of the plant's and controller's parameter rows.
     has_supply : bool
@@ -71,6 +83,8 @@ class Glue:
     """
 
     run: Any
+    run_lanes: Any
+    lanes: int
     module: types.ModuleType
     n: int
     m: int
@@ -155,7 +169,7 @@ def _glue_for(plant_cls: type, controller_cls: type) -> Glue:
             sys.modules.pop(name, None)
             raise
     n, m, NP, NC = shapes
-    return Glue(run=module.run, module=module, n=n, m=m, NP=NP, NC=NC,
+    return Glue(run=module.run, run_lanes=module.run_lanes, lanes=module.LANES, module=module, n=n, m=m, NP=NP, NC=NC,
                 has_supply=formulas.get("supply") is not None, path=path)
 
 
@@ -204,9 +218,9 @@ def _source(plant_cls: type, controller_cls: type, pf: dict[str, Any], cf: dict[
         u_arity = _arity(pure(cf["control"])(P, C, x))
     injected: dict[str, Any] = {}
 
-    def inject(name: str, fn: Any) -> str:
+    def inject(name: str, fn: Any, namespace: Any) -> str:
         try:
-            injected[name] = jit(fn, namespace=vmath)
+            injected[name] = jit(fn, namespace=namespace)
         except Exception as e:  # noqa: BLE001 - rebinding a user's formula
             raise DeclarationError(f"cannot compile {getattr(fn, '__qualname__', fn)}: {e}") from None
         return name
@@ -216,56 +230,75 @@ def _source(plant_cls: type, controller_cls: type, pf: dict[str, Any], cf: dict[
         "import numpy as np",
         "import sys",
         "from lasalle.sim import _kernel as _K",
-        "_I = dict(error_model='numpy', nogil=True, inline='always')",
+        "from lasalle.sim import _lanes as _L",
+        "_I = dict(error_model='numpy', nogil=True)",
+        "_II = dict(_I, forceinline=True)",
         "",
-        "@njit(**_I)",
+        "@njit(**_II)",
         "def _p(pp):",
         f"    return {p_expr}",
         "",
-        "@njit(**_I)",
+        "@njit(**_II)",
         "def _c(pc):",
         f"    return {c_expr}",
-        "",
-        "@njit(**_I)",
-        "def plant(pp, x, u):",
-        f"    r = {inject('_f', pf['f'])}(_p(pp), x, u)",
-        f"    return {_unpack('r', f_arity, n)}",
-        "",
-        "@njit(**_I)",
-        "def control(pp, pc, x):",
-        f"    r = {inject('_control', cf['control'])}(_p(pp), _c(pc), x)",
-        f"    return {_unpack('r', u_arity, m)}",
-        "",
-        "@njit(**_I)",
-        "def storage(pp, pc, x):",
-        f"    return float({inject('_storage', cf['storage'])}(_p(pp), _c(pc), x))",
-        "",
-        "@njit(**_I)",
-        "def event(pp, x):",
     ]
-    if pf.get("event") is not None:
-        lines += [f"    return float({inject('_event', pf['event'])}(_p(pp), x))"]
-        xs = ", ".join(f"y[{k}]" for k in range(n)) + ("," if n == 1 else "")
-        lines += ["", "@njit(**_I)", "def switch(pp, y):", f"    r = {inject('_switch', pf['switch'])}(_p(pp), ({xs}))"]
-        lines += [f"    y[{k}] = float(r[{k}])" for k in range(n)]
-    else:
-        lines += ["    return 1.0", "", "@njit(**_I)", "def switch(pp, y):", "    return None"]
-    lines += ["", "@njit(**_I)", "def supply(pp, pc, x, u):"]
-    if cf.get("supply") is not None:
-        lines += [f"    return float({inject('_supply', cf['supply'])}(_p(pp), _c(pc), x, u))"]
-    else:
-        lines += ["    return np.nan"]
+
+    def define(name: str, signature: str, body: list[str]) -> None:
+        # Each function twice: as a call (for the kernels' rare evaluations) and as its twin
+        # ``name.inline``, inlined by LLVM (``forceinline``) at the hot sites, the stage and
+        # output passes, so that the lane loop vectorises.  The formulas themselves are compiled
+        # once each (lasalle._formula.FORMULA_OPTIONS: ``forceinline`` too, not Numba-IR
+        # inlining, whose copy of the callee at every call site made compiling slow).
+        for suffix, options in (("", "_I"), ("_inline", "_II")):
+            lines.extend(["", f"@njit(**{options})", f"def {name}{suffix}({signature}):", *body])
+        lines.append(f"{name}.inline = {name}_inline")
+
+    # two families of the six functions: the scalar path's (np = NumPy with scalar selects:
+    # libm's transcendentals) and the lane path's (np = lasalle.vmath: vectorisable)
+    for pre, namespace in (("", _npscalar), ("v", vmath)):
+        def use(key: str, fn: Any) -> str:
+            return inject(f"_{pre}{key}", fn, namespace)  # noqa: B023 - called at once
+
+        define(f"{pre}plant", "pp, x, u",
+               [f"    r = {use('f', pf['f'])}(_p(pp), x, u)", f"    return {_unpack('r', f_arity, n)}"])
+        define(f"{pre}control", "pp, pc, x",
+               [f"    r = {use('control', cf['control'])}(_p(pp), _c(pc), x)",
+                f"    return {_unpack('r', u_arity, m)}"])
+        define(f"{pre}storage", "pp, pc, x",
+               [f"    return float({use('storage', cf['storage'])}(_p(pp), _c(pc), x))"])
+        if pf.get("event") is not None:
+            xs = ", ".join(f"y[{k}]" for k in range(n)) + ("," if n == 1 else "")
+            define(f"{pre}event", "pp, x", [f"    return float({use('event', pf['event'])}(_p(pp), x))"])
+            define(f"{pre}switch", "pp, y", [f"    r = {use('switch', pf['switch'])}(_p(pp), ({xs}))",
+                                             *(f"    y[{k}] = float(r[{k}])" for k in range(n))])
+        else:
+            define(f"{pre}event", "pp, x", ["    return 1.0"])
+            define(f"{pre}switch", "pp, y", ["    return None"])
+        if cf.get("supply") is not None:
+            define(f"{pre}supply", "pp, pc, x, u",
+                   [f"    return float({use('supply', cf['supply'])}(_p(pp), _c(pc), x, u))"])
+        else:
+            define(f"{pre}supply", "pp, pc, x, u", ["    return np.nan"])
     NPk, NCk = max(NP, 1), max(NC, 1)
+    W = vmath.lanes()
+    shape = f"{n}, {m}, {NPk}, {NCk}"
+    args = "lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored"
     # the functions are passed as attributes of this module (a global dispatcher passed as a
     # value would be lowered as a run-time address, which Numba refuses to cache)
     lines += [
         "",
         "_S = sys.modules[__name__]",
+        f"LANES = {W}",
         "",
         "@njit(cache=True, error_model='numpy', nogil=True)",
-        "def run(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):",
+        f"def run({args}):",
         "    _K._run_range(_S.control, _S.plant, _S.storage, _S.event, _S.switch, _S.supply, "
-        f"{n}, {m}, {NPk}, {NCk}, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored)",
+        f"{shape}, {args})",
+        "",
+        "@njit(cache=True, error_model='numpy', nogil=True)",
+        f"def run_lanes({args}):",
+        "    _L._run_lanes(_S.vcontrol, _S.vplant, _S.vstorage, _S.vevent, _S.vswitch, _S.vsupply, "
+        f"{shape}, {W}, {args})",
         "",
     ]
     for cls, gname in classes.items():

@@ -72,6 +72,7 @@ def simulate(
     sample_period: float | None = None,
     divergence_bound: float = 1e6,
     monitor: bool = False,
+    lanes: bool | None = None,
 ) -> Trajectory:
     """Simulate ``B`` closed-loop runs of ``plant`` under ``controller`` from ``x0``.
 
@@ -101,6 +102,15 @@ def simulate(
         tolerance and that the passivity inequality ``V(t) - V(0) <= int nu^T y`` holds
         (see :class:`~lasalle.sim.trajectory.Monitor`); costs about one extra control-law and
         supply evaluation per stage.
+    lanes : bool, optional
+        ``True``: the lane path, which advances :func:`lasalle.vmath.lanes` runs at a time in
+        the SIMD lanes of one core (the formulas' ``np`` functions are then
+        :mod:`lasalle.vmath`'s vectorisable ones); ``False``: the scalar path, one run at a
+        time with NumPy's (libm) functions, the reference.  Default: lanes for batches of at
+        least ``2 W`` runs on a machine with ``W >= 2`` lanes, else scalar.  Every run takes
+        its own steps either way, so the two agree to the rounding of the maths (a few ulps
+        per evaluation, grown by the integration; tests/test_lanes_simulate.py bounds it),
+        and a run's result on one path does not depend on the other runs of its batch.
 
     Returns
     -------
@@ -116,7 +126,8 @@ def simulate(
         controllers does not hold ``B`` objects.
     ParameterError
         If ``t_final <= 0``, ``dt > t_final``, ``t_eval`` is outside ``[0, t_final]`` or not
-        increasing, ``sample_period <= 0``, or ``x0`` is not finite.
+        increasing, ``sample_period <= 0``, ``x0`` is not finite, or ``monitor`` or
+        ``lanes`` is not a bool.
     IncompatibleSystemError
         If the controller and plant do not belong together, or a sequence mixes classes.
     """
@@ -133,8 +144,10 @@ def simulate(
     PC = _param_rows("controller", controller0, controllers, B)
     if not isinstance(monitor, bool):
         raise ParameterError(f"monitor must be True or False; got {monitor!r}")
+    if lanes is not None and not isinstance(lanes, bool):
+        raise ParameterError(f"lanes must be True, False or None (automatic); got {lanes!r}")
     return _run(plant0, controller0, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
-                monitor, plants, controllers)
+                monitor, plants, controllers, lanes)
 
 
 def _per_run(name: str, obj: Any) -> tuple[Any, ...] | None:
@@ -206,11 +219,13 @@ def check_initial_states(x0: ArrayLike, n: int) -> NDArray[np.float64]:
 POLL_S = 0.05
 
 
-def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64] | None = None) -> None:
+def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64] | None = None,
+                min_chunk: int = 1) -> None:
     """Call ``work(lo, hi)`` over chunks of ``range(B)`` on a thread pool.
 
     The compiled entry points release the GIL, so the chunks run truly in parallel.  Chunks
-    are small (about 8 per thread) so that runs of unequal length balance out.  The work always
+    are small (about 8 per thread, of at least ``min_chunk`` runs) so that runs of unequal
+    length balance out.  The work always
     runs in pool threads, never in the calling one, which waits in steps of :data:`POLL_S`: so a
     Ctrl-C (``KeyboardInterrupt`` in the main thread) is seen at once.  Then, and on any other
     exception, ``stop[0]`` is set to 1 (the compiled runs read it every few hundred steps and
@@ -220,7 +235,7 @@ def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64
     if B < 2 * threads or threads == 1:
         edges, workers = np.array([0, B]), 1
     else:
-        n_chunks = min(B, 8 * threads)
+        n_chunks = max(threads, min(8 * threads, B // min_chunk))
         edges, workers = np.linspace(0, B, n_chunks + 1).astype(int), threads
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="lasalle-simulate")
     futures: list[Any] = []
@@ -242,8 +257,13 @@ def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64
     pool.shutdown(wait=True)
 
 
+#: Runs per chunk of a lane-path batch, per lane: a chunk's lanes idle while its last runs end, so
+#: a chunk holds at least this many runs per lane (about 6 % idle at the end of each).
+LANE_CHUNK_RUNS = 16
+
+
 def _run(plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, divergence_bound,
-         monitor=False, plants=None, controllers=None) -> Trajectory:
+         monitor=False, plants=None, controllers=None, lanes=None) -> Trajectory:
     from .glue import glue_for
 
     glue = glue_for(type(plant), type(controller))
@@ -311,9 +331,11 @@ def _run(plant, controller, PP, PC, x0, t_final, solver, t_eval, sample_period, 
     out_S = np.full((B, T), np.nan) if monitor else None
     mon = np.full((B, 5), np.nan) if monitor else None
     monitored = (out_S, mon) if monitor else None
-    entry = glue.run
+    if lanes is None:
+        lanes = glue.lanes >= 2 and B >= 2 * glue.lanes
+    entry = glue.run_lanes if lanes else glue.run
     _in_threads(lambda lo, hi: entry(lo, hi, PP, PC, x0, te, t_final, method, settings, outputs, monitored), B,
-                stop=stop)
+                stop=stop, min_chunk=LANE_CHUNK_RUNS * glue.lanes if lanes else 1)
     return Trajectory(
         t=te, x=out_x, u=out_u, V=out_V, status=status, t_end=t_end, n_steps=n_steps,
         n_rejected=n_rej, plant=plant, controller=controller, solver=solver,

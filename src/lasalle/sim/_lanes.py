@@ -1,0 +1,850 @@
+"""The lane-parallel batched integrator: ``W`` runs advance together, one per SIMD lane.
+
+:func:`_run_lanes` takes the arguments of :func:`lasalle.sim._kernel._run_range` plus ``W``
+(a literal, the lanes) and integrates runs ``lo <= i < hi`` with exactly the algorithm of
+:func:`lasalle.sim._kernel.integrate_one`, per lane: each lane holds one run with its own
+``t``, step size, accept/reject, dense output into its ``t_eval`` rows, status, events and
+switches, zero-order hold and monitor.  A lane whose run ends takes the next run of the
+range at once, so that lanes do not idle while a long run finishes.
+
+One *attempt* (one step tried by every lane) is:
+
+1. per lane, scalar code: the step to try (clipped to ``t_final`` or the next sample);
+2. the **stage pass** (:func:`_stage_pass`), the only vectorised part: for every stage, the
+   stage states ``y + h sum_q a_iq k_q`` and then one loop ``for lane in range(W)`` that
+   reads the lane's state and parameters, evaluates the inlined closed-loop right-hand side
+   (and the supply rate when monitored) and stores the result.  Every access of that loop
+   is into one flat workspace at offsets that are compile-time constants (``n, m, NP, NC``
+   and ``W`` are literals), so LLVM sees that its iterations are independent and vectorises
+   it with no runtime alias check (a loop of ``W = 4`` iterations gets none);
+3. the error norms of all lanes, as vector instructions (scipy's RK45 norm, IEEE);
+4. per lane, scalar code: accept or reject, divergence, event location and switch (a lane
+   that crosses retakes a shorter step while the others go on), dense output, monitor,
+   sampling, the next step size, and refill, as in ``integrate_one``.
+
+The per-lane code, the error norms and the kernel's helpers (``_emit``, ``_initial_step``,
+``_rhs_call``) are compiled without fast-math flags, like the scalar path.  The stage pass of
+:func:`_run_lanes` is compiled with ``fastmath={"contract"}`` (fused multiply-adds; never
+``nnan``/``ninf``, which would defeat the divergence check), so it may round differently from
+the scalar path; :func:`_run_lanes_exact` compiles it without, and then equals the scalar path
+bit for bit (tests/test_lanes.py).  Either way a run's result does not depend on the lanes it
+shared: every lane executes the same instructions on its own data.  ``W`` should be the host's
+vector width (:func:`lasalle.vmath.lanes`) or a multiple of it, or 1.
+
+A lane with no run left keeps computing the first run's initial state with a zero step
+(finite, harmless numbers) and is masked out of all bookkeeping.  The ``stop`` flag of
+``outputs`` (see :mod:`lasalle.sim._kernel`) is read before a run starts and every
+``STOP_CHECK`` attempts of a lane.
+"""
+
+from __future__ import annotations
+
+import types as pytypes
+
+import numpy as np
+from llvmlite import ir
+from numba import literally, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic, overload
+from numba.np.unsafe.ndarray import to_fixed_tuple
+
+from ._kernel import (
+    DIVERGED,
+    EPS,
+    INTERRUPTED,
+    MAX_FACTOR,
+    MAX_STEPS,
+    MIN_FACTOR,
+    OK,
+    SAFETY,
+    STEP_SIZE_TOO_SMALL,
+    STOP_CHECK,
+    _error_power,
+    _initial_step,
+    _interpolate,
+    _rhs_call,
+    _supply_at,
+    stop_flag,
+)
+
+#: Options of the lane kernel's own functions.  Not cached on their own: their signatures hold
+#: the glue's dispatcher types, which Numba's cache index cannot rebuild in another process;
+#: the entry point that calls them is cached whole (its library links their code in).
+KERNEL_OPTIONS = {"error_model": "numpy", "nogil": True}
+#: Options of the vectorised stage pass: only ``contract`` (FMA); ``nnan``/``ninf`` would let
+#: LLVM fold away the checks that catch a diverging run.
+STAGE_OPTIONS = {**KERNEL_OPTIONS, "fastmath": {"contract"}}
+STAGE_OPTIONS_EXACT = KERNEL_OPTIONS
+
+_INLINE = njit(error_model="numpy", nogil=True, inline="always")
+
+
+# --- raw loads and stores, and tuples gathered from / scattered to lane-strided buffers -----
+@intrinsic
+def _ld(typingctx, ary, idx):
+    """``ary[idx]`` as an in-bounds address: no negative-index wrap-around (which hides the
+    address from LLVM's dependence analysis) and no bounds check."""
+    sig = ary.dtype(ary, types.intp)
+
+    def codegen(context, builder, sig, args):
+        a = context.make_array(sig.args[0])(context, builder, args[0])
+        return builder.load(builder.gep(a.data, [args[1]], inbounds=True))
+
+    return sig, codegen
+
+
+@intrinsic
+def _st(typingctx, ary, idx, val):
+    """``ary[idx] = val`` as an in-bounds address (see :func:`_ld`)."""
+    sig = types.void(ary, types.intp, val)
+
+    def codegen(context, builder, sig, args):
+        a = context.make_array(sig.args[0])(context, builder, args[0])
+        v = context.cast(builder, args[2], sig.args[2], sig.args[0].dtype)
+        builder.store(v, builder.gep(a.data, [args[1]], inbounds=True))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+def _compile(src: str, name: str):
+    namespace = {"_ld": _ld, "_st": _st}
+    exec(src, namespace)  # noqa: S102 - our own source of fixed length: no loop over a tuple at run time
+    return namespace[name]
+
+
+def _gather(buf, off, stride, count):
+    """``(buf[off], buf[off + stride], ..., buf[off + (count - 1) stride])``, ``count`` literal."""
+
+
+@overload(_gather, inline="always", prefer_literal=True)
+def _ol_gather(buf, off, stride, count):
+    if not isinstance(count, types.IntegerLiteral):
+        return None
+    items = "".join(f"_ld(buf, off + {k} * stride), " for k in range(count.literal_value))
+    return _compile(f"def impl(buf, off, stride, count):\n    return ({items})\n", "impl")
+
+
+def _scatter(buf, off, stride, values):
+    """``buf[off + k stride] = values[k]`` for every entry of the tuple ``values``."""
+
+
+@overload(_scatter, inline="always")
+def _ol_scatter(buf, off, stride, values):
+    if not isinstance(values, types.BaseTuple):
+        return None
+    body = "".join(f"    _st(buf, off + {k} * stride, values[{k}])\n" for k in range(len(values)))
+    return _compile(f"def impl(buf, off, stride, values):\n{body}    return None\n", "impl")
+
+
+def _inlined(fn):
+    """The dispatcher to inline for a glue function's type: its ``inline`` twin when it has one
+    (the generated glue's functions are calls, with an inlined twin for the hot loops), else
+    itself."""
+    d = fn.dispatcher
+    return getattr(d, "inline", d)
+
+
+# --- W-lane vector operations on lane-strided buffers ------------------------------------------
+# The small sums around the stage loop (stage states, error norms) are written as LLVM vector
+# instructions: left to the auto-vectorisers, loops of W = 4 iterations are unrolled first and
+# then stay scalar.  Each operation is the scalar path's, lane by lane (same operands, same
+# order), so that without fast-math flags every lane rounds exactly as integrate_one does.
+def _vector(context, builder, aryty, ary, off, W):
+    """Pointer to ``<W x double>`` at ``ary[off]``."""
+    a = context.make_array(aryty)(context, builder, ary)
+    p = builder.gep(a.data, [off], inbounds=True)
+    return builder.bitcast(p, ir.PointerType(ir.VectorType(ir.DoubleType(), W)))
+
+
+def _splat(builder, x, W):
+    v = ir.Constant(ir.VectorType(ir.DoubleType(), W), ir.Undefined)
+    for lane in range(W):
+        v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), lane))
+    return v
+
+
+def _vector_ops(flags):
+    """``(zero, axpy, stage_state)`` intrinsics whose multiplies and adds carry ``flags``."""
+
+    @intrinsic
+    def zero(typingctx, dst, od, W):
+        """``dst[od + l] = 0.0`` for every lane ``l``."""
+        if not isinstance(W, types.IntegerLiteral):
+            return None
+        w = W.literal_value
+
+        def codegen(context, builder, sig, args):
+            builder.store(ir.Constant(ir.VectorType(ir.DoubleType(), w), 0.0),
+                          _vector(context, builder, sig.args[0], args[0], args[1], w), align=8)
+            return context.get_dummy_value()
+
+        return types.void(dst, types.intp, W), codegen
+
+    @intrinsic
+    def axpy(typingctx, dst, od, a, src, os, W):
+        """``dst[od + l] = dst[od + l] + a * src[os + l]`` (``acc += a * k`` of integrate_one)."""
+        if not isinstance(W, types.IntegerLiteral):
+            return None
+        w = W.literal_value
+
+        def codegen(context, builder, sig, args):
+            d = _vector(context, builder, sig.args[0], args[0], args[1], w)
+            k = builder.load(_vector(context, builder, sig.args[3], args[3], args[4], w), align=8)
+            prod = builder.fmul(_splat(builder, args[2], w), k, flags=flags)
+            builder.store(builder.fadd(builder.load(d, align=8), prod, flags=flags), d, align=8)
+            return context.get_dummy_value()
+
+        return types.void(dst, types.intp, types.float64, src, types.intp, W), codegen
+
+    @intrinsic
+    def stage_state(typingctx, buf, ox, oy, oh, oa, W):
+        """``buf[ox + l] = buf[oy + l] + buf[oh + l] * buf[oa + l]`` (``y + h acc``)."""
+        if not isinstance(W, types.IntegerLiteral):
+            return None
+        w = W.literal_value
+
+        def codegen(context, builder, sig, args):
+            ty = sig.args[0]
+            y, h, acc = (builder.load(_vector(context, builder, ty, args[0], o, w), align=8) for o in args[2:5])
+            out = builder.fadd(y, builder.fmul(h, acc, flags=flags), flags=flags)
+            builder.store(out, _vector(context, builder, ty, args[0], args[1], w), align=8)
+            return context.get_dummy_value()
+
+        return types.void(buf, types.intp, types.intp, types.intp, types.intp, W), codegen
+
+    return zero, axpy, stage_state
+
+
+_vzero_c, _vaxpy_c, _vstage_c = _vector_ops(("contract",))
+_vzero, _vaxpy, _vstage = _vector_ops(())
+
+
+@intrinsic
+def _verror(typingctx, buf, oe, oh, oy, ox, atol, rtol, acc2, W):
+    """Per lane ``l`` (IEEE): ``err = h acc`` into ``buf[oe + l]`` (``acc`` there on entry) and
+    ``acc2[l] += r^2``, ``r = err / (atol + rtol max(|y|, |y_new|))``: scipy's RK45 norm as
+    integrate_one computes it (``max(a, b)`` is Numba's ``select(b > a, b, a)``)."""
+    if not isinstance(W, types.IntegerLiteral):
+        return None
+    w = W.literal_value
+
+    def codegen(context, builder, sig, args):
+        ty = sig.args[0]
+        vt = ir.VectorType(ir.DoubleType(), w)
+        fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vt, [vt]), f"llvm.fabs.v{w}f64")
+        pe = _vector(context, builder, ty, args[0], args[1], w)
+        h = builder.load(_vector(context, builder, ty, args[0], args[2], w), align=8)
+        err = builder.fmul(h, builder.load(pe, align=8))
+        builder.store(err, pe, align=8)
+        ay = builder.call(fabs, [builder.load(_vector(context, builder, ty, args[0], args[3], w), align=8)])
+        an = builder.call(fabs, [builder.load(_vector(context, builder, ty, args[0], args[4], w), align=8)])
+        big = builder.select(builder.fcmp_ordered(">", an, ay), an, ay)
+        r = builder.fdiv(err, builder.fadd(_splat(builder, args[5], w), builder.fmul(_splat(builder, args[6], w), big)))
+        pa = _vector(context, builder, sig.args[7], args[7], ir.Constant(ir.IntType(64), 0), w)
+        builder.store(builder.fadd(builder.load(pa, align=8), builder.fmul(r, r)), pa, align=8)
+        return context.get_dummy_value()
+
+    sig = types.void(buf, types.intp, types.intp, types.intp, types.intp, types.float64, types.float64, acc2, W)
+    return sig, codegen
+
+
+# --- the workspace: every region the stage loop touches, at compile-time offsets --------------
+@_INLINE
+def _layout(n, m, NP, NC, W):
+    """Offsets of the workspace's regions and its size, every region lane-strided (entry ``k``
+    of lane ``l`` at ``offset + k W + l``):
+
+    ``X`` the stage state (after the pass: ``y_new``), ``F`` its derivative, ``Q`` its supply
+    rate, ``A`` the stage sums, ``Y`` the step's start, ``H`` the step sizes, ``E`` the local
+    error estimates, ``P``/``C`` plant and controller parameters, ``U`` the held input.
+    """
+    OX = 0
+    OF = OX + n * W
+    OQ = OF + n * W
+    OA = OQ + W
+    OY = OA + n * W
+    OH = OY + n * W
+    OE = OH + W
+    OP = OE + n * W
+    OC = OP + NP * W
+    OU = OC + NC * W
+    return OX, OF, OQ, OA, OY, OH, OE, OP, OC, OU, OU + m * W
+
+
+def _stage_pass(control, plant, supply, n, m, NP, NC, W, s, OS, OWQ, OAT, OBT, WS, zoh, monitored):
+    """Stages ``1 .. s`` of one step for all ``W`` lanes (``s`` the FSAL evaluation at ``y_new``).
+
+    Everything is in the workspace ``WS`` (one array: one reference count per call): the
+    regions of :func:`_layout`, and at offsets after them the slopes ``WS[OS + (q n + k) W + l]``
+    (slot 0 filled by the caller), the stage supply rates ``WS[OWQ + q W + l]`` and the tableau,
+    ``A[i, q]`` at ``WS[OAT + i s + q]`` and ``b[q]`` at ``WS[OBT + q]``.
+    """
+
+
+def _stage_pass_exact(control, plant, supply, n, m, NP, NC, W, s, OS, OWQ, OAT, OBT, WS, zoh, monitored):
+    """:func:`_stage_pass` compiled without ``contract``: the scalar path's rounding."""
+
+
+def _stage_pass_factory(vzero, vaxpy, vstage):
+    """The overload of a stage pass whose stage sums use the given vector operations."""
+
+    def factory(control, plant, supply, n, m, NP, NC, W, s, OS, OWQ, OAT, OBT, WS, zoh, monitored):
+        """The stage pass for one system.  The glue functions are closure variables, not
+        arguments, so that Numba inlines them (``inline="always"``) into the lane loop; a
+        dispatcher passed as an argument stays a call, and a call does not vectorise."""
+        if not all(isinstance(v, types.IntegerLiteral) for v in (n, m, NP, NC, W)):
+            return None
+        ctl, plt, sup = (_inlined(f) for f in (control, plant, supply))
+
+        def impl(control, plant, supply, n, m, NP, NC, W, s, OS, OWQ, OAT, OBT, WS, zoh, monitored):
+            OX, OF, OQ, OA, OY, OH, _, OP, OC, OU, _ = _layout(n, m, NP, NC, W)
+            for i in range(1, s + 1):
+                # y + h sum_q a_iq k_q (b_q for the last), in the order of integrate_one.
+                last = i == s
+                for k in range(n):
+                    o = OA + k * W
+                    vzero(WS, o, W)
+                    for q in range(s if last else i):
+                        a = WS[OBT + q] if last else WS[OAT + i * s + q]
+                        vaxpy(WS, o, a, WS, OS + (q * n + k) * W, W)
+                    vstage(WS, OX + k * W, OY + k * W, OH, o, W)
+                # The vectorised loop: workspace only, constant offsets, the glue inlined.
+                for lane in range(W):
+                    x = _gather(WS, OX + lane, W, n)
+                    pp = _gather(WS, OP + lane, W, NP)
+                    pc = _gather(WS, OC + lane, W, NC)
+                    if zoh:
+                        u = _gather(WS, OU + lane, W, m)
+                    else:
+                        u = ctl(pp, pc, x)
+                    _scatter(WS, OF + lane, W, plt(pp, x, u))
+                    if monitored is not None:
+                        _st(WS, OQ + lane, sup(pp, pc, x, u))
+                for k in range(n):
+                    _scatter(WS, OS + (i * n + k) * W, 1, _gather(WS, OF + k * W, 1, W))
+                if monitored is not None:
+                    _scatter(WS, OWQ + i * W, 1, _gather(WS, OQ, 1, W))
+
+        return impl
+
+    return factory
+
+
+overload(_stage_pass, jit_options=STAGE_OPTIONS, prefer_literal=True)(
+    _stage_pass_factory(_vzero_c, _vaxpy_c, _vstage_c))
+overload(_stage_pass_exact, jit_options=STAGE_OPTIONS_EXACT, prefer_literal=True)(
+    _stage_pass_factory(_vzero, _vaxpy, _vstage))
+
+
+@_INLINE
+def _emit_x(n, m, j, y, zoh, u_hold, out_x, out_u):
+    """Write state ``y`` at output row ``j`` (and the held input, when sampled): ``u`` and
+    ``V`` at the output rows come after the run, from :func:`_output_pass`, ``W`` rows at a
+    time."""
+    for k in range(n):
+        out_x[j, k] = y[k]
+    if zoh:
+        for k in range(m):
+            out_u[j, k] = u_hold[k]
+
+
+def _output_pass(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
+    """``u = control(x)`` (unless sampled: then the kernel wrote the held input) and ``V =
+    storage(x)`` at every output row of runs ``lo <= i < hi`` whose state was written, ``W``
+    rows at a time in one vectorised loop (the rows of one run, then the next run's: each lane
+    gathers its own row's parameters).  A row never reached (NaN state) keeps its NaN."""
+
+
+def _output_pass_exact(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
+    """:func:`_output_pass` compiled without ``contract``."""
+
+
+def _output_pass_factory(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
+    if not all(isinstance(v, types.IntegerLiteral) for v in (n, m, NP, NC, W)):
+        return None
+    ctl, sto = _inlined(control), _inlined(storage)
+
+    def impl(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
+        T = out_x.shape[1]
+        R = (hi - lo) * T
+        OX = 0
+        OP = OX + n * W
+        OC = OP + NP * W
+        OU = OC + NC * W
+        OV = OU + m * W
+        WS = np.zeros(OV + W)
+        for r0 in range(0, R, W):
+            for l in range(W):
+                r = min(r0 + l, R - 1)
+                i = lo + r // T
+                j = r - (r // T) * T
+                for k in range(n):
+                    WS[OX + k * W + l] = out_x[i, j, k]
+                for k in range(NP):
+                    WS[OP + k * W + l] = PP[i, k]
+                for k in range(NC):
+                    WS[OC + k * W + l] = PC[i, k]
+            for lane in range(W):
+                x = _gather(WS, OX + lane, W, n)
+                pp = _gather(WS, OP + lane, W, NP)
+                pc = _gather(WS, OC + lane, W, NC)
+                if not zoh:
+                    _scatter(WS, OU + lane, W, ctl(pp, pc, x))
+                _st(WS, OV + lane, sto(pp, pc, x))
+            for l in range(min(W, R - r0)):
+                r = r0 + l
+                i = lo + r // T
+                j = r - (r // T) * T
+                if out_x[i, j, 0] == out_x[i, j, 0]:
+                    if not zoh:
+                        for k in range(m):
+                            out_u[i, j, k] = WS[OU + k * W + l]
+                    out_V[i, j] = WS[OV + l]
+
+    return impl
+
+
+overload(_output_pass, jit_options=STAGE_OPTIONS, prefer_literal=True)(_output_pass_factory)
+overload(_output_pass_exact, jit_options=STAGE_OPTIONS_EXACT, prefer_literal=True)(_output_pass_factory)
+
+
+# --- per-lane bookkeeping ----------------------------------------------------------------------
+# Float state of lane l at LF[field, l], integer state at LI[field, l].
+(F_T, F_H, F_HUSE, F_TNEW, F_HRES, F_EN, F_NEXT, F_SCUM, F_TOLCUM, F_V0, F_VOLD, F_RISE, F_TRISE, F_MARGIN,
+ F_TMARGIN) = range(15)
+N_F = 15
+(I_RUN, I_STATUS, I_STEPS, I_REJ, I_J, I_KSAMPLE, I_NRISE, I_CLIPPED, I_REJLAST, I_EVSTEP, I_BUSY,
+ I_ATTEMPTS) = range(12)
+N_I = 12
+
+
+@njit(**KERNEL_OPTIONS)
+def _finish(i, l, LF, LI, outputs, monitored):
+    """Write lane ``l``'s run ``i``: status, end time, step counts, monitor summary.
+
+    A call, not inlined: inlined (``inline="always"``) into ``_lanes``, its stores into the
+    arrays of the ``outputs`` tuple did not reach them (seen with Numba 0.68, not pursued)."""
+    status_out, t_end_out, n_steps_out, n_rej_out = outputs[3], outputs[4], outputs[5], outputs[6]
+    status_out[i] = LI[I_STATUS, l]
+    t_end_out[i] = LF[F_T, l]
+    n_steps_out[i] = LI[I_STEPS, l]
+    n_rej_out[i] = LI[I_REJ, l]
+    if monitored is not None:
+        mon = monitored[1]
+        mon[i, 0] = LF[F_RISE, l]
+        mon[i, 1] = LF[F_TRISE, l]
+        mon[i, 2] = LI[I_NRISE, l]
+        mon[i, 3] = LF[F_MARGIN, l]
+        mon[i, 4] = LF[F_TMARGIN, l]
+
+
+def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
+           t_final, method, settings, outputs, monitored):
+    """:func:`_run_lanes` with the passes ``stage_pass`` and ``output_pass``, globals bound by
+    :func:`_kernel_with`."""
+    literally(n)
+    literally(m)
+    literally(NP)
+    literally(NC)
+    literally(W)
+    _, A, b, e, dense = method
+    adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound = settings
+    out_x, out_u, out_V = outputs[0], outputs[1], outputs[2]
+    stop = stop_flag(outputs)
+    s = b.shape[0]
+    T = t_eval.shape[0]
+    zoh = Ts > 0.0
+    OX, _, _, _, OY, OH, OE, OP, OC, OU, size = _layout(n, m, NP, NC, W)
+    OS = size
+    OWQ = OS + (s + 1) * n * W
+    OAT = OWQ + (s + 1) * W
+    OBT = OAT + s * s
+    WS = np.zeros(OBT + s)
+    K = WS[OS:OWQ]  # views for the per-lane code; the stage pass gets WS alone
+    WQ = WS[OWQ:OAT]
+    for i in range(s):
+        WS[OBT + i] = b[i]
+        for q in range(s):
+            WS[OAT + i * s + q] = A[i, q]
+    LF = np.zeros((N_F, W))
+    LI = np.zeros((N_I, W), dtype=np.int64)
+    EN = np.zeros(W)  # sum of squared scaled errors, per lane
+    # Scratch of one lane's scalar work, in integrate_one's shapes.
+    y = np.empty(n)
+    y_new = np.empty(n)
+    y_stage = np.empty(n)
+    err = np.zeros(n)
+    Kl = np.empty((s + 1, n))
+    f0 = np.empty(n)
+    nxt = lo
+    busy = 0
+    for l in range(W):
+        LI[I_RUN, l] = -1
+
+    while True:
+        # --- refill: every free lane takes the next run (one that ends at once is written) ----
+        for l in range(W):
+            while LI[I_BUSY, l] == 0 and nxt < hi and stop[0] == 0:
+                i = nxt
+                nxt += 1
+                pp = to_fixed_tuple(PP[i], NP)
+                pc = to_fixed_tuple(PC[i], NC)
+                for k in range(n):
+                    y[k] = X0[i, k]
+                if event(pp, to_fixed_tuple(y, n)) < 0.0:
+                    switch(pp, y)
+                u_hold = control(pp, pc, to_fixed_tuple(y, n))
+                next_sample = Ts if zoh else np.inf
+                f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+                for k in range(n):
+                    f0[k] = f[k]
+                    K[k * W + l] = f[k]
+                    WS[OY + k * W + l] = y[k]
+                for k in range(NP):
+                    WS[OP + k * W + l] = pp[k]
+                for k in range(NC):
+                    WS[OC + k * W + l] = pc[k]
+                for k in range(m):
+                    WS[OU + k * W + l] = u_hold[k]
+                V0 = storage(pp, pc, to_fixed_tuple(y, n))
+                if monitored is not None:
+                    WQ[l] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+                j = 0
+                while j < T and t_eval[j] <= 0.0:
+                    _emit_x(n, m, j, y, zoh, u_hold, out_x[i], out_u[i])
+                    if monitored is not None:
+                        monitored[0][i, j] = 0.0
+                    j += 1
+                if adaptive:
+                    if first_step > 0.0:
+                        h = first_step
+                    else:
+                        h = _initial_step(control, plant, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, error_order,
+                                          min(t_final, next_sample))
+                else:
+                    h = dt
+                h = min(h, max_step)
+                LF[F_T, l] = 0.0
+                LF[F_H, l] = h
+                LF[F_HRES, l] = h
+                LF[F_EN, l] = 0.0
+                LF[F_NEXT, l] = next_sample
+                LF[F_SCUM, l] = 0.0
+                LF[F_TOLCUM, l] = 0.0
+                LF[F_V0, l] = V0
+                LF[F_VOLD, l] = V0
+                LF[F_RISE, l] = -np.inf
+                LF[F_TRISE, l] = np.nan
+                LF[F_MARGIN, l] = np.inf
+                LF[F_TMARGIN, l] = np.nan
+                LI[I_RUN, l] = i
+                LI[I_STATUS, l] = OK
+                LI[I_STEPS, l] = 0
+                LI[I_REJ, l] = 0
+                LI[I_J, l] = j
+                LI[I_KSAMPLE, l] = 1
+                LI[I_NRISE, l] = 0
+                LI[I_REJLAST, l] = 0
+                LI[I_EVSTEP, l] = 0
+                LI[I_ATTEMPTS, l] = 0
+                if 0.0 < t_final:
+                    LI[I_BUSY, l] = 1
+                    busy += 1
+                else:
+                    _finish(i, l, LF, LI, outputs, monitored)
+            if LI[I_BUSY, l] == 0 and LI[I_RUN, l] != -2:
+                # Idle from now on: a finite state (run lo's start) and a zero step.
+                LI[I_RUN, l] = -2
+                for k in range(n):
+                    WS[OY + k * W + l] = X0[lo, k]
+                    for q in range(s + 1):
+                        K[(q * n + k) * W + l] = 0.0
+                for k in range(NP):
+                    WS[OP + k * W + l] = PP[lo, k]
+                for k in range(NC):
+                    WS[OC + k * W + l] = PC[lo, k]
+                WS[OH + l] = 0.0
+        if busy == 0:
+            break
+
+        # --- the step each lane tries ---------------------------------------------------------
+        for l in range(W):
+            if LI[I_BUSY, l] == 0:
+                continue
+            LI[I_ATTEMPTS, l] += 1
+            if (LI[I_ATTEMPTS, l] & (STOP_CHECK - 1)) == 0 and stop[0] != 0:
+                # Stopped from another thread: the run ends now (the batch is discarded).
+                LI[I_STATUS, l] = INTERRUPTED
+                _finish(LI[I_RUN, l], l, LF, LI, outputs, monitored)
+                LI[I_BUSY, l] = 0
+                busy -= 1
+                WS[OH + l] = 0.0
+                continue
+            t = LF[F_T, l]
+            t_bound = min(t_final, LF[F_NEXT, l])
+            h_use = LF[F_H, l]
+            clipped = False
+            if t + h_use * (1.0 + 1e-9) >= t_bound:
+                h_use = t_bound - t
+                clipped = True
+            LF[F_HUSE, l] = h_use
+            LF[F_TNEW, l] = t_bound if clipped else t + h_use
+            LI[I_CLIPPED, l] = clipped
+            WS[OH + l] = h_use
+
+        stage_pass(control, plant, supply, n, m, NP, NC, W, s, OS, OWQ, OAT, OBT, WS, zoh, monitored)  # noqa: F821
+
+        # --- the error norms of all lanes at once (IEEE, per lane integrate_one's operations) ---
+        if adaptive:
+            _vzero(EN, 0, W)
+            for k in range(n):
+                o = OE + k * W
+                _vzero(WS, o, W)
+                for q in range(s + 1):
+                    _vaxpy(WS, o, e[q], K, (q * n + k) * W, W)
+                _verror(WS, o, OH, OY + k * W, OX + k * W, atol, rtol, EN, W)
+
+        # --- per lane: integrate_one's step logic after the stages ------------------------------
+        for l in range(W):
+            if LI[I_BUSY, l] == 0:
+                continue
+            i = LI[I_RUN, l]
+            pp = _gather(WS, OP + l, W, NP)
+            pc = _gather(WS, OC + l, W, NC)
+            u_hold = _gather(WS, OU + l, W, m)
+            t = LF[F_T, l]
+            h = LF[F_H, l]
+            h_use = LF[F_HUSE, l]
+            t_new = LF[F_TNEW, l]
+            clipped = LI[I_CLIPPED, l] != 0
+            n_steps = LI[I_STEPS, l]
+            n_rejected = LI[I_REJ, l]
+            rejected_last = LI[I_REJLAST, l] != 0
+            event_step = LI[I_EVSTEP, l] != 0
+            en = LF[F_EN, l]
+            status = OK
+            done = False
+            for k in range(n):
+                y[k] = WS[OY + k * W + l]
+                y_new[k] = WS[OX + k * W + l]
+
+            retry = False
+            if adaptive:
+                for k in range(n):
+                    err[k] = WS[OE + k * W + l]
+                en = np.sqrt(EN[l] / n)
+                if not (en <= 1.0):  # also catches nan
+                    factor = MIN_FACTOR
+                    if np.isfinite(en):
+                        factor = max(MIN_FACTOR, SAFETY * _error_power(en, error_order))
+                    h = h_use * factor
+                    n_rejected += 1
+                    rejected_last = True
+                    event_step = False
+                    retry = True
+                    if h < 10.0 * EPS * max(abs(t), 1e-3):
+                        status = STEP_SIZE_TOO_SMALL
+                        done = True
+                    elif n_steps + n_rejected >= max_steps:
+                        status = MAX_STEPS
+                        done = True
+
+            if not retry:
+                bad = False
+                for k in range(n):
+                    if not (abs(y_new[k]) <= bound):  # also catches nan and inf
+                        bad = True
+                if bad:
+                    status = DIVERGED
+                    t = t_new
+                    done = True
+                    retry = True
+            if not retry and not event_step and event(pp, to_fixed_tuple(y_new, n)) < 0.0:
+                # Retake this lane's step so that it ends at the crossing (bisection on the
+                # step's interpolant); the other lanes go on.
+                _lane_slopes(K, Kl, l, s, n, W)
+                lo_, hi_ = 0.0, 1.0
+                for _ in range(60):
+                    mid = 0.5 * (lo_ + hi_)
+                    _interpolate(mid, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage)
+                    if event(pp, to_fixed_tuple(y_stage, n)) < 0.0:
+                        hi_ = mid
+                    else:
+                        lo_ = mid
+                    if hi_ - lo_ <= 1e-15:
+                        break
+                LF[F_HRES, l] = h
+                h = hi_ * h_use
+                event_step = True
+                n_rejected += 1
+                retry = True
+
+            if not retry:
+                j = LI[I_J, l]
+                S_step = 0.0
+                W_end = 0.0
+                S_cum = LF[F_SCUM, l]
+                if monitored is not None:
+                    for q in range(s):
+                        S_step += b[q] * WQ[q * W + l]
+                    S_step *= h_use
+                    W_end = WQ[s * W + l]  # the stage pass's supply at y_new
+                tol_t = 1e-9 * h_use
+                if j < T and t_eval[j] < t_new - tol_t:
+                    _lane_slopes(K, Kl, l, s, n, W)
+                while j < T and t_eval[j] < t_new - tol_t:
+                    theta = (t_eval[j] - t) / h_use
+                    _interpolate(theta, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage)
+                    _emit_x(n, m, j, y_stage, zoh, u_hold, out_x[i], out_u[i])
+                    if monitored is not None:
+                        t2 = theta * theta
+                        t3 = t2 * theta
+                        monitored[0][i, j] = (S_cum + (-2.0 * t3 + 3.0 * t2) * S_step
+                                              + h_use * ((t3 - 2.0 * t2 + theta) * WQ[l] + (t3 - t2) * W_end))
+                    j += 1
+
+                if monitored is not None:
+                    if not adaptive:
+                        for k in range(n):
+                            err[k] = 0.5 * h_use * (K[(s * n + k) * W + l] - K[k * W + l])
+                    V_old = LF[F_VOLD, l]
+                    V_new = storage(pp, pc, to_fixed_tuple(y_new, n))
+                    for k in range(n):
+                        y_stage[k] = y_new[k] + err[k]
+                    tol_step = abs(storage(pp, pc, to_fixed_tuple(y_stage, n)) - V_new)
+                    tol_step += 8.0 * EPS * max(abs(V_new), abs(V_old))
+                    excess = (V_new - V_old) - tol_step
+                    if excess > 0.0:
+                        LI[I_NRISE, l] += 1
+                        if excess > LF[F_RISE, l]:
+                            LF[F_RISE, l] = excess
+                            LF[F_TRISE, l] = t_new
+                    if adaptive:
+                        quad = e[s] * W_end
+                        for q in range(s):
+                            quad += e[q] * WQ[q * W + l]
+                        quad_err = abs(h_use * quad)
+                    else:
+                        quad_err = 0.5 * h_use * abs(W_end - WQ[l])
+                    S_cum += S_step
+                    tol_cum = LF[F_TOLCUM, l] + (tol_step + quad_err + 8.0 * EPS * abs(S_step))
+                    LF[F_TOLCUM, l] = tol_cum
+                    LF[F_SCUM, l] = S_cum
+                    margin = S_cum + tol_cum - (V_new - LF[F_V0, l])
+                    if margin < LF[F_MARGIN, l]:
+                        LF[F_MARGIN, l] = margin
+                        LF[F_TMARGIN, l] = t_new
+                    LF[F_VOLD, l] = V_new
+                changed = event_step
+                if event_step:
+                    switch(pp, y_new)
+                    event_step = False
+                next_sample = LF[F_NEXT, l]
+                hit_sample = zoh and clipped and min(t_final, next_sample) == next_sample
+                if hit_sample:
+                    u_hold = control(pp, pc, to_fixed_tuple(y_new, n))
+                    for k in range(m):
+                        WS[OU + k * W + l] = u_hold[k]
+                    LI[I_KSAMPLE, l] += 1
+                    LF[F_NEXT, l] = LI[I_KSAMPLE, l] * Ts
+                while j < T and t_eval[j] <= t_new + tol_t:
+                    _emit_x(n, m, j, y_new, zoh, u_hold, out_x[i], out_u[i])
+                    if monitored is not None:
+                        monitored[0][i, j] = S_cum
+                    j += 1
+                LI[I_J, l] = j
+
+                if changed or hit_sample:
+                    f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+                    for k in range(n):
+                        K[k * W + l] = f[k]
+                else:
+                    for k in range(n):
+                        K[k * W + l] = K[(s * n + k) * W + l]
+                for k in range(n):
+                    WS[OY + k * W + l] = y_new[k]
+                t = t_new
+                n_steps += 1
+                if monitored is not None:
+                    WQ[l] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+
+                if adaptive:
+                    if en == 0.0:
+                        factor = MAX_FACTOR
+                    else:
+                        factor = min(MAX_FACTOR, SAFETY * _error_power(en, error_order))
+                    if rejected_last:
+                        factor = min(1.0, factor)
+                    rejected_last = False
+                    h_prop = h_use * factor
+                    if changed:
+                        h = max(LF[F_HRES, l], h_prop)
+                    elif clipped:
+                        h = max(h, h_prop)
+                    else:
+                        h = h_prop
+                    h = min(h, max_step)
+                    if n_steps + n_rejected >= max_steps and t < t_final:
+                        status = MAX_STEPS
+                        done = True
+                else:
+                    h = dt  # back to the fixed step after a step shortened to an event
+                if not (t < t_final):
+                    done = True
+
+            LF[F_T, l] = t
+            LF[F_H, l] = h
+            LF[F_EN, l] = en
+            LI[I_STEPS, l] = n_steps
+            LI[I_REJ, l] = n_rejected
+            LI[I_REJLAST, l] = rejected_last
+            LI[I_EVSTEP, l] = event_step
+            if done:
+                LI[I_STATUS, l] = status
+                _finish(i, l, LF, LI, outputs, monitored)
+                LI[I_BUSY, l] = 0
+                busy -= 1
+
+    output_pass(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh)
+
+
+@_INLINE
+def _lane_slopes(K, Kl, l, s, n, W):
+    """Lane ``l``'s slopes as the ``(s + 1, n)`` array that ``_interpolate`` reads."""
+    for q in range(s + 1):
+        for k in range(n):
+            Kl[q, k] = K[(q * n + k) * W + l]
+
+
+def _kernel_with(stage_pass, output_pass):
+    """:func:`_lanes` compiled with its globals ``stage_pass`` and ``output_pass`` bound: one
+    copy per rounding, so that a kernel compiles only the passes it calls."""
+    fn = pytypes.FunctionType(_lanes.__code__, dict(_lanes.__globals__, stage_pass=stage_pass,
+                                                    output_pass=output_pass), "_lanes")
+    return njit(**KERNEL_OPTIONS)(fn)
+
+
+_lanes_fused = _kernel_with(_stage_pass, _output_pass)
+_lanes_ieee = _kernel_with(_stage_pass_exact, _output_pass_exact)
+
+
+@njit(**KERNEL_OPTIONS)
+def _run_lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
+               t_final, method, settings, outputs, monitored):
+    """Integrate runs ``lo <= i < hi`` into ``outputs`` (and ``monitored``), ``W`` at a time.
+
+    The arguments of :func:`lasalle.sim._kernel._run_range`, with ``W`` (a literal: the lanes,
+    a multiple of the vector width, or 1) after ``NC``.  The stage pass uses fused
+    multiply-adds (``fastmath={"contract"}``).
+    """
+    _lanes_fused(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
+                 t_final, method, settings, outputs, monitored)
+
+
+@njit(**KERNEL_OPTIONS)
+def _run_lanes_exact(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
+                     t_final, method, settings, outputs, monitored):
+    """:func:`_run_lanes` without fused multiply-adds: bit-identical to ``_run_range``."""
+    _lanes_ieee(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
+                t_final, method, settings, outputs, monitored)
