@@ -132,17 +132,35 @@ def verify(
         aux = {ch.new: ch.inverse for ch in loop.coordinates}
         # the rate in the coordinates its proof used (``-dq**2 - k*z**2``), the coordinates as aux
         rate = dec.expr if change is not None and dec.proven else V_dot
-        report = assess(loop.states, loop.f, loop.V, rate, loop.equilibrium, the_box, loop.gains,
-                        proven_globally=dec.proven, refuted=counterexample is not None, aux=aux)
+        import sympy as sp
+
+        shift = _irrational_shift(loop, gains_subs)
+        if shift is None:
+            report = assess(loop.states, loop.f, loop.V, rate, loop.equilibrium, the_box, loop.gains,
+                            proven_globally=dec.proven, refuted=counterexample is not None, aux=aux)
+            offset = np.zeros(len(loop.states))
+        else:
+            # x* is not rational (an equilibrium through sin(q1_d), say): the premises are
+            # established in the coordinates x - x* (exact symbolic x*), where x* is 0
+            sub, offset, _ = shift
+            moved = [sp.sympify(e).xreplace(sub) for e in (*loop.f, loop.V, rate)]
+            box_h = Box(names=the_box.names, lower=tuple(np.array(the_box.lower) - offset),
+                        upper=tuple(np.array(the_box.upper) - offset))
+            eq_h = tuple(0.0 if k in shift[2] else v for k, v in enumerate(loop.equilibrium))
+            report = assess(loop.states, tuple(moved[:-2]), moved[-2], moved[-1], eq_h, box_h, loop.gains,
+                            proven_globally=dec.proven, refuted=counterexample is not None,
+                            aux={k: sp.sympify(v).xreplace(sub) for k, v in aux.items()})
+            report = _shifted_back(report, loop, shift)
         bp = report.box_proof
         if bp is not None and bp.status.value == "proven":
             verdict = Verdict.PROVEN  # on the box: scope "box"
         elif bp is not None and bp.status.value == "refuted" and bp.counterexample is not None:
             w = bp.counterexample
             Vfn = numpy_function(loop.states, V_num)
-            counterexample = Counterexample(x=tuple(w.x), V_dot=float(w.value), V_dot_digits=f"{w.value!r} "
+            counterexample = Counterexample(x=tuple(np.array(w.x) + offset), V_dot=float(w.value),
+                                            V_dot_digits=f"{w.value!r} "
                                             f"(enclosed in [{w.enclosure[0]!r}, {w.enclosure[1]!r}] at {w.bits} bits)",
-                                            V=float(Vfn(np.array(w.x))))
+                                            V=float(Vfn(np.array(w.x) + offset)))
             verdict = Verdict.REFUTED
     estimate = None
     if verdict is not Verdict.PROVEN and region is not None:
@@ -166,6 +184,55 @@ def verify(
         denominator=denominator,
         stability=report,
     )
+
+
+def _irrational_shift(loop: ClosedLoop, gains_subs: Mapping[Any, Any]
+                      ) -> tuple[dict[Any, Any], np.ndarray, frozenset[int]] | None:
+    """``({x_i: x_i + x*_i}, offsets, indices)`` for the states whose exact equilibrium
+    ``x*_i`` is not a rational number; None when every one is.
+
+    The premises' exact steps (``V(x*) = 0``, ``f(x*) = 0``) and the interval proofs take
+    ``x*`` as rationals: a float approximation of an irrational ``x*`` would make ``V(x*)`` a
+    rounding residual instead of 0.  Moving those states by the exact ``x*_i`` (a SymPy
+    expression) puts the equilibrium at 0 exactly, with the irrational constants inside ``f``
+    and ``V``, where SymPy and the interval arithmetic handle them exactly."""
+    import sympy as sp
+
+    star = loop.equilibrium_exact
+    if not star:
+        return None
+    idx = frozenset(k for k, e in enumerate(star) if not sp.sympify(e).is_Rational)
+    if not idx:
+        return None
+    sub = {loop.states[k]: loop.states[k] + sp.sympify(star[k]) for k in idx}
+    offset = np.array([float(sp.sympify(star[k]).xreplace(gains_subs)) if k in idx else 0.0
+                       for k in range(len(star))])
+    return sub, offset, idx
+
+
+def _shifted_back(report: Any, loop: ClosedLoop, shift: tuple[Any, np.ndarray, frozenset[int]]) -> Any:
+    """A stability report computed in the coordinates ``x - x*`` with its boxes in ``x`` again,
+    and its argument saying which coordinates it was made in."""
+    import dataclasses
+
+    _, offset, idx = shift
+
+    def back(box: Box | None) -> Box | None:
+        if box is None:
+            return None
+        return Box(names=box.names, lower=tuple(np.array(box.lower) + offset), upper=tuple(np.array(box.upper) + offset))
+
+    moved = ", ".join(f"{loop.states[k]} - ({loop.equilibrium_exact[k]})" for k in sorted(idx))
+    st = report.stability
+    st = dataclasses.replace(st, box=back(st.box),
+                             argument=f"{st.argument} (the premises were established in the coordinates {moved}, "
+                                      "where x* is exactly 0)")
+    changes: dict[str, Any] = {"stability": st}
+    if report.level_set is not None:
+        changes["level_set"] = dataclasses.replace(report.level_set, box=back(report.level_set.box))
+    if report.box_proof is not None:
+        changes["box_proof"] = dataclasses.replace(report.box_proof, box=back(report.box_proof.box))
+    return dataclasses.replace(report, **changes)
 
 
 def _box(loop: ClosedLoop, box: Box | Mapping[str, tuple[float, float]] | None) -> Box:

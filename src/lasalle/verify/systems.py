@@ -25,7 +25,7 @@ from typing import Any
 import sympy as sp
 
 from ..sim.simulate import check_system
-from ._sym import symbolic
+from ._sym import exact, symbolic
 from .certificate import Box, Evidence
 
 #: Half-width of the search box for a state declared without a range.
@@ -68,6 +68,9 @@ class ClosedLoop:
     coordinates: tuple[CoordinateChange, ...] = ()
     passivity: Passivity | None = None
     evidence: tuple[Evidence, ...] = field(default=())
+    #: ``x*`` exactly, from the controller's ``equilibrium`` formula on SymPy (``4/5 + 981
+    #: sin(4/5)/20000``), or the set points as rationals; gains as symbols.
+    equilibrium_exact: tuple[sp.Expr, ...] = ()
 
     @property
     def V_dot(self) -> sp.Expr:
@@ -115,6 +118,12 @@ def closed_loop(plant: Any, controller: Any, *, control: Callable[..., Any] | No
     f = _tuple(dynamics(P, x, u))
     V = sp.sympify(symbolic(formulas["storage"])(P, C, x))
     equilibrium = tuple(float(v) for v in controller.equilibrium_state(plant))
+    eq_formula = formulas.get("equilibrium")
+    if eq_formula is not None:
+        star = _tuple(symbolic(eq_formula)(P, C))
+        star = tuple(sp.sympify(v) for v in star)
+    else:
+        star = tuple(exact(v) for v in equilibrium)
     half = [(s.range[1] - s.range[0]) / 2.0 if s.range is not None else DEFAULT_HALF_WIDTH for s in plant_cls.states]
     box = Box.around(names, equilibrium, half)
     evidence: list[Evidence] = []
@@ -124,6 +133,7 @@ def closed_loop(plant: Any, controller: Any, *, control: Callable[..., Any] | No
         system=system_name(plant, controller), states=x, f=f, V=V, gains=gains, equilibrium=equilibrium, box=box,
         slice=_slice(plant_cls, ctrl_cls), coordinates=_coordinates(formulas.get("coordinates"), P, C, x),
         passivity=_passivity(ctrl_cls, plant_cls, law, dynamics, P, C, x, V), evidence=tuple(evidence),
+        equilibrium_exact=star,
     )
 
 
