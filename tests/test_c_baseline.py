@@ -3,13 +3,15 @@
 Oracles:
 
 * lasalle's scalar kernel, ``lasalle.simulate`` with ``Dopri5(rtol=1e-6, atol=1e-9)`` (and
-  ``lanes=1`` where ``simulate`` has a lane path): the C program runs the same algorithm on the
+  ``lanes=False`` where ``simulate`` has a lane path): the C program runs the same algorithm on the
   same closed loop, every expression in the same order, compiled without fused multiply-adds
   (``-ffp-contract=off``; Numba compiles the kernel without fast-math flags) and calling the
-  same libm.  So the accepted and rejected step counts must be equal, and the final states are
-  equal to the last bit (observed); the asserted tolerance, 1e-12 of ``max(1, |x|)``, admits only
-  rounding-level differences such as a sum reordered in a formula, far below the 1e-6 that one
-  accepted or rejected step taken differently produces.
+  same libm, except that lasalle computes the step-size factor ``err ** (-1/5)`` as
+  ``exp(log(err) / -5)`` with :mod:`lasalle.vmath` (within 8 ulps of C's ``pow``).  So the
+  accepted and rejected step counts must be equal; the final states agree to 1e-12 of
+  ``max(1, |x|)`` on runs that do not amplify rounding, and otherwise to 100 times the change
+  that a 1-ulp change of ``x0`` makes (measured per run), far below the 1e-6 that one accepted
+  or rejected step taken differently produces.
 * scipy's RK45 on a right-hand side written here in Python: an independent implementation of
   the same method and controller.  Its dot-product rounding differs, and it takes the last
   step to ``t_final`` even when it is shorter than 1e-9 of the step proposed (lasalle stretches
@@ -73,7 +75,7 @@ def test_same_steps_and_states_as_lasalle(baseline):
 
     x0 = np.concatenate([initial_states(20, seed=12), SPECIAL])
     c = baseline.run(x0, rtol=RTOL, atol=ATOL, t_final=T_FINAL, threads=2)
-    scalar = {"lanes": 1} if "lanes" in inspect.signature(L.simulate).parameters else {}
+    scalar = {"lanes": False} if "lanes" in inspect.signature(L.simulate).parameters else {}
     tr = L.simulate(L.TwoLinkArm(), L.PassivityArm(), x0, T_FINAL, solver=L.Dopri5(rtol=RTOL, atol=ATOL), **scalar)
     np.testing.assert_array_equal(c.status, np.asarray(tr.status, dtype=np.int64))
     assert np.all(c.status[:-1] == cb.OK) and c.status[-1] == cb.DIVERGED
@@ -81,7 +83,21 @@ def test_same_steps_and_states_as_lasalle(baseline):
     np.testing.assert_array_equal(c.n_rejected, tr.n_rejected)
     ok = c.status == cb.OK
     ref = tr.x[ok, -1]
-    np.testing.assert_allclose(c.x[ok], ref, rtol=0, atol=1e-12 * max(1.0, float(np.abs(ref).max())))
+    # The runs' own sensitivity to rounding: the final states of each run started one ulp away
+    # (x0 (1 +- 2^-52)), on lasalle's scalar path.  Two of these runs amplify a 1-ulp
+    # perturbation to 1e-10 and 7e-8 in 10 s (measured); the step-size factor, C's pow against
+    # lasalle's exp/log (within 8 ulps, tests/test_vmath.py), is such a perturbation at every step.
+    x_ok = x0[ok]
+    nudged = np.concatenate([x_ok * (1 + 2.0 ** -52), x_ok * (1 - 2.0 ** -52)])
+    tn = L.simulate(L.TwoLinkArm(), L.PassivityArm(), nudged, T_FINAL, solver=L.Dopri5(rtol=RTOL, atol=ATOL), **scalar)
+    m = int(ok.sum())
+    sensitivity = np.maximum(np.abs(tn.x[:m, -1] - ref), np.abs(tn.x[m:, -1] - ref)).max(axis=1, keepdims=True)
+    scale = 1e-12 * max(1.0, float(np.abs(ref).max()))
+    assert np.all(np.abs(c.x[ok] - ref) <= scale + 100.0 * sensitivity), np.abs(c.x[ok] - ref).max(axis=1)
+    # Most runs are not sensitive, and there the two agree to rounding.
+    calm = sensitivity[:, 0] < 1e-13
+    assert calm.sum() >= m // 2
+    np.testing.assert_allclose(c.x[ok][calm], ref[calm], rtol=0, atol=scale)
 
 
 M1, M2, L1, L2, G = 2.5, 1.5, 0.4, 0.4, 9.81

@@ -260,11 +260,11 @@ def test_the_stop_flag_is_read_by_the_compiled_runs(monkeypatch):
     seen = {}
     real = S._in_threads
 
-    def pre_stopped(work, B, threads=None, stop=None):
+    def pre_stopped(work, B, threads=None, stop=None, **options):
         assert stop is not None and stop.shape == (1,) and stop.dtype == np.int64
         stop[0] = 1
         seen["stop"] = stop
-        real(work, B, threads, stop)
+        real(work, B, threads, stop, **options)
 
     monkeypatch.setattr(S, "_in_threads", pre_stopped)
     tr = simulate(plant, ctrl, np.tile([1.0, 0.0, 0.0], (3, 1)), 1e6, solver=Euler(dt=1e-6),

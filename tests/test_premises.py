@@ -114,6 +114,28 @@ def backstepping():
     return X, f, V, V_dot, (qr, 0, 0), {k: 1.0}, z, z_def
 
 
+@functools.cache
+def flexible_joint():
+    """Spong's flexible joint under motor PD with gravity feedforward (examples/flexible_joint.py),
+    in the coordinates ``(q1, h2 = q2 - q2_d, dq1, dq2)`` where ``x* = (q1_d, 0, 0, 0)`` is exact.
+
+    ``I q1'' = -MgL sin q1 - k (q1 - q2)``, ``J q2'' = k (q1 - q2) + u``, ``u = -kp (q2 - q2_d) - kd q2'
+    + MgL sin q1_d``, ``q2_d = q1_d + MgL sin(q1_d) / k``; ``I = 1/4``, ``J = 1/10``, ``MgL = 981/200``,
+    ``k = 100``, ``q1_d = 4/5``; ``kp = 50``, ``kd = 5``.  ``V`` is the energy plus the P term's
+    potential minus the feedforward's, 0 at x*; ``V_dot = -kd dq2^2`` (by hand, the docstring)."""
+    q1, h2, dq1, dq2 = X = sp.symbols("q1 h2 dq1 dq2", real=True)
+    kp, kd = sp.symbols("kp kd", positive=True)
+    I, J, MgL, k, q1d = sp.Rational(1, 4), sp.Rational(1, 10), sp.Rational(981, 200), 100, sp.Rational(4, 5)
+    q2d = q1d + MgL * sp.sin(q1d) / k
+    q2 = h2 + q2d
+    u = -kp * h2 - kd * dq2 + MgL * sp.sin(q1d)
+    f = (dq1, dq2, (-MgL * sp.sin(q1) - k * (q1 - q2)) / I, (k * (q1 - q2) + u) / J)
+    energy = I * dq1**2 / 2 + J * dq2**2 / 2 + k * (q1 - q2) ** 2 / 2 + MgL * (1 - sp.cos(q1))
+    at_rest = k * (q1d - q2d) ** 2 / 2 + MgL * (1 - sp.cos(q1d))
+    V = energy - at_rest + kp * h2**2 / 2 - MgL * sp.sin(q1d) * h2
+    return X, f, V, -kd * dq2**2, (q1d, 0, 0, 0), {kp: 50.0, kd: 5.0}
+
+
 def V_at(V, states, point) -> sp.Float:
     """Independent re-check: V at exact rational coordinates, 50 digits (SymPy / mpmath)."""
     return sp.N(V.xreplace({s: sp.Rational(str(Fraction(p))) for s, p in zip(states, point)}), 50)
@@ -223,6 +245,43 @@ def test_V_bounded_along_a_ray_is_not_radially_unbounded(V, direction, limit):
     assert r.direction == direction and r.limit == limit
 
 
+def test_flexible_joint_V_radially_unbounded_by_a_dominant_quadratic_part():
+    """V = a positive definite quadratic form in (q1 - q2, q2, dq) + MgL (1 - cos q1) (bounded) + a
+    term linear in q2: the quadratic part dominates.  Independent check of the rule's P: the
+    degree-two part is 1/8 dq1^2 + 1/20 dq2^2 + 50 (q1 - q2)^2 + 25 h2^2, so P = [[50, -50], [-50,
+    75]] in (q1 - 4/5, h2), with leading minors 50 and 1250 > 0."""
+    X, _, V, _, xs, gains = flexible_joint()
+    r = radially_unbounded(X, V, xs, values=gains)
+    assert r.status is Status.PROVEN
+    assert "dominates" in r.argument and "[[50, -50, 0, 0], [-50, 75, 0, 0]" in r.argument
+
+
+@pytest.mark.parametrize(
+    "V",
+    [
+        x**2 + y**2 + sp.tanh(x * y) - 3 * x * sp.sin(y),  # bounded term, linear term with a bounded coefficient
+        x**2 + y**2 + x * y * sp.cos(x) + 5 * y,  # P(x) = [[1, cos(x)/2], [cos(x)/2, 1]] >= I/2
+        sp.log(sp.cosh(x)) + x**2 / 2 + y**2,  # not bounded terms, but strongly convex: Hessian in [[1, 2], 0; 0, 2]
+    ],
+)
+def test_V_with_a_dominant_quadratic_part_or_strongly_convex_is_radially_unbounded(V):
+    assert radially_unbounded((x, y), V, (0, 0)).status is Status.PROVEN
+
+
+@pytest.mark.parametrize(
+    "V",
+    [
+        # the quadratic part misses y; V = 1 - cos(t) along the y axis (refuted there)
+        x**2 + (1 - sp.cos(y)),
+        # P(x) = [[1, -cos x], [-cos x, 1]] is only semidefinite at cos x = 1, and indeed
+        # V(2 pi k, 2 pi k) = 0 for every k: V is not radially unbounded (no ray shows it)
+        x**2 - 2 * x * y * sp.cos(x) + y**2,
+    ],
+)
+def test_V_with_a_bounded_term_but_no_dominant_quadratic_part_is_not_proven(V):
+    assert radially_unbounded((x, y), V, (0, 0)).status is not Status.PROVEN
+
+
 # ---------------------------------------------------------------------------------------------
 # LaSalle's invariance step
 # ---------------------------------------------------------------------------------------------
@@ -276,6 +335,44 @@ def test_second_equilibrium_certified_by_krawczyk():
 def test_pendulum_invariance_refuted_at_pi():
     r = invariance((x, y), (y, -sp.sin(x) - y), -y**2, (0, 0), starts=16)
     assert r.status is Status.REFUTED and abs(abs(r.invariant.x[0]) - math.pi) < 1e-12
+
+
+def test_flexible_joint_invariance_by_a_residual_equation_with_one_root():
+    """On E = {dq2 = 0}: q1 = q1_d + (1 + kp/k) h2 and dq1 = 0 by the linear steps, then ddq1 = 0 leaves
+    g(h2) = 200 kp h2 + 981 sin(q1_d + 3 h2/2) - 981 sin(q1_d) = 0 (kp = 50), whose derivative
+    10000 + 1471.5 cos(.) lies in [8528.5, 11471.5] on all of R (by hand): h2 = 0 is its only root."""
+    X, f, _, V_dot, xs, gains = flexible_joint()
+    r = invariance(X, f, V_dot, xs, values=gains)
+    assert r.status is Status.PROVEN and r.scope is Scope.GLOBAL
+    assert r.E == ("dq2 = 0",)
+    assert "lies in [8528.5, 11471.5] for every real h2" in r.chain[-1]
+    assert r.chain[-1].endswith("x = x* = (4/5, 0, 0, 0)")
+    assert r.to_json()["scope"] == "global"
+
+
+def test_residual_whose_derivative_changes_sign_is_not_claimed_unique():
+    """``x' = y, y' = sin x - x/2 - y``, V_dot = -y^2: on E = {y = 0}, sin x - x/2 = 0, with the
+    three roots 0 and +-1.8955 (derivative cos x - 1/2 of both signs): no uniqueness, globally or on
+    the box; the search certifies the equilibrium at a root != 0 (Krawczyk) and refutes."""
+    f = (y, sp.sin(x) - x / 2 - y)
+    for scope in (Scope.GLOBAL, Scope.BOX):
+        r = invariance((x, y), f, -y**2, (0, 0), box=[(-4, 4), (-4, 4)], scope=scope, starts=16)
+        assert r.status is Status.REFUTED and r.scope is None
+        assert 1.89 < abs(r.invariant.x[0]) < 1.90
+        assert not any("x = 0" in line for line in r.chain)
+
+
+def test_residual_with_one_root_on_the_box_only_shown_there():
+    """``y' = -x/2 - sin x - y``: x/2 + sin x = 0 only at x = 0 (|x| = 2 |sin x| <= 2 < pi forces
+    sin x and x of one sign), but the derivative 1/2 + cos x changes sign: no global claim by the
+    rule; on the box [-4, 4] the bisection shows the one root (scope box)."""
+    f = (y, -x / 2 - sp.sin(x) - y)
+    r = invariance((x, y), f, -y**2, (0, 0), box=[(-4, 4), (-4, 4)], starts=16)
+    assert r.status is Status.UNKNOWN
+    r = invariance((x, y), f, -y**2, (0, 0), box=[(-4, 4), (-4, 4)], scope=Scope.BOX, starts=16)
+    assert r.status is Status.PROVEN and r.scope is Scope.BOX and "(the box)" in r.chain[-1]
+    with pytest.raises(ParameterError, match="needs the box"):
+        invariance((x, y), f, -y**2, (0, 0), scope=Scope.BOX)
 
 
 def test_invariance_input_errors():

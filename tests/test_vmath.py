@@ -640,3 +640,24 @@ def test_lanes_follows_numba_cpu_features(monkeypatch, features, width):
 
     monkeypatch.setattr(config, "CPU_FEATURES", features)
     assert vm.lanes() == width
+
+
+def test_step_size_power_bound():
+    """The step controller's ``err ** (-1/5)`` (``sim/_kernel._error_power``, vmath ``exp`` of
+    ``log``) against the same power in long double (``numpy.power`` on ``np.longdouble``, 64-bit
+    mantissa): within 8 ulps on 10^6 log-uniform errors in [1e-12, 3] (observed max 7.53:
+    ``log``'s 1 ulp, ``exp``'s 1 ulp and the rounding of the product, which ``exp`` turns into a
+    relative error of ``|log(err) / 5| <= 5.6`` ulps of its argument)."""
+    from lasalle.sim._kernel import _error_power
+
+    @njit
+    def powers(en, out):
+        for i in range(en.size):
+            out[i] = _error_power(en[i], 4)
+
+    en = 10.0 ** _rng("step-size power").uniform(-12.0, np.log10(3.0), N)
+    got = np.empty_like(en)
+    powers(en, got)
+    # The exponent is the double nearest -1/5, as in the kernel and in libm's pow(err, -0.2).
+    exact = np.power(en.astype(np.longdouble), np.longdouble(-1.0 / 5.0))
+    assert ulp_error(got, exact).max() <= 8.0

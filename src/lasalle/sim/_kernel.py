@@ -63,7 +63,8 @@ def _stop_flag(outputs):
 def _error_power(en, error_order):
     """``en ** (-1 / (error_order + 1))``, the step-size controller's power of the error norm,
     as ``exp(log(en) * (-1 / (error_order + 1)))`` with :mod:`lasalle.vmath`'s ``exp`` and
-    ``log`` (each within 1 ulp): within 3 ulps of libm's ``pow``, which scipy's RK45 uses, and
+    ``log`` (each within 1 ulp): within 8 ulps of libm's ``pow`` (measured on 10^6 errors in
+    [1e-12, 3]), which scipy's RK45 uses, and
     about twice as fast; the scalar and the lane kernels share it, so they take the same steps."""
     return vmath.exp(vmath.log(en) * (-1.0 / (error_order + 1)))
 

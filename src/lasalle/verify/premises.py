@@ -31,9 +31,18 @@ Premises
 every piece grows without bound in its variables (``P(h) >= lambda I`` uniformly: bounded
 entries and leading minors bounded away from 0 by the bounded-sum rule; even powers;
 ``log(1 + s)``, ``s^r``, ``asinh(s)`` of such an ``s``: ``k1 ln(1 + rho^T rho)`` grows only
-logarithmically and is radially unbounded); refuted when ``V`` stays bounded along a ray
-``x* + t d`` (SymPy's ``limit`` as ``t -> oo`` is finite or a bounded ``AccumBounds``, for ``d``
-among the axes and the pairwise diagonals): ``tanh(x)^2 + y^2`` along ``x``.
+logarithmically and is radially unbounded); else, at the gains' values, when a quadratic part
+dominates: ``V = h^T P(x) h + b(x)^T h + c(x)`` with every coefficient constant or bounded on
+``R^n`` (each outermost ``sin, cos, tanh, sech, atan`` of a state replaced by its range, and the
+rest enclosed in interval arithmetic) and every symmetric matrix of ``P``'s interval enclosure
+positive definite (block by block, scaled to a unit diagonal, by Gershgorin's discs or the
+midpoint-radius test): ``V >= lambda |h|^2 - B |h| - C`` (the flexible joint's ``k (q1 - q2)^2/2
++ kp (q2 - q2_d)^2/2 + MgL (1 - cos q1) - MgL sin(q1_d) (q2 - q2_d)``); or when ``V`` is strongly
+convex: ``V(x*) = 0``, ``grad V(x*) = 0`` exactly and the Hessian's enclosure over ``R^n``
+positive definite in the same way, so ``V >= lambda |h|^2 / 2`` (Taylor).  Refuted when ``V``
+stays bounded along a ray ``x* + t d`` (SymPy's ``limit`` as ``t -> oo`` is finite or a bounded
+``AccumBounds``, for ``d`` among the axes and the pairwise diagonals): ``tanh(x)^2 + y^2`` along
+``x``.
 
 :func:`invariance` -- LaSalle's step: the only solution that stays in
 ``E = {V_dot = 0}`` is ``x*``.  ``V_dot`` is split by :func:`lasalle.verify.rules.decompose`
@@ -44,9 +53,16 @@ positive definite vanishes iff ``v = 0``, with ``P`` constant and semidefinite i
 On a solution that stays in ``E`` every defining expression ``g`` stays 0, so does
 ``d/dt g = grad g . f``, and so on.  Each equation (numerator after ``cancel``, factors shown
 non-zero removed) is solved for a state it contains linearly with a coefficient shown non-zero,
-or split into the alternatives of its factors.  ``proven`` when every alternative forces every
-state to its value at ``x*`` (or contradicts itself); ``refuted`` when an alternative forces a
-point other than ``x*`` at which ``f = 0`` exactly, or when a numerical search finds an
+or split into the alternatives of its factors, or -- an equation ``g(u) = 0`` left in one
+unknown state ``u`` (the gains at their values) with ``g(u*) = 0`` exactly -- settled as
+``u = u*`` when ``g`` is strictly monotone: ``g'`` enclosed over all of R (``sin, cos, tanh`` by
+their ranges) away from 0, or of one sign by the sign rules (global); with ``scope=BOX``, also
+when bisection of the box's side in ``u`` leaves pieces on which ``g`` excludes 0, or which
+contain ``u*`` and on which ``g'`` excludes 0 (the result's ``scope`` is then ``box``).  The
+flexible joint's ``MgL (sin q1_d - sin(q1_d + a h2)) - kp h2 = 0`` has ``g' <= MgL a - kp < 0``.
+``proven`` when every alternative forces every state to its value at ``x*`` (or contradicts
+itself); ``refuted`` when an alternative forces a point other than ``x*`` at which ``f = 0``
+exactly, or when a numerical search finds an
 equilibrium ``x_e != x*`` that is certified (exact rational zero of ``f``, or Krawczyk's interval
 Newton test, which proves a unique zero of ``f`` in a small box excluding ``x*``): an equilibrium
 is an invariant set, and ``V_dot = grad V . f = 0`` there, so it lies in ``E``.  Never proven
@@ -86,6 +102,7 @@ from .interval import (
     confirm_positive,
     exact,
     is_exactly_zero,
+    negative_definite,
     numeric,
     prove_nonpositive,
 )
@@ -183,6 +200,8 @@ def _poly_split(t: sp.Expr, hv: Sequence[sp.Symbol]) -> tuple[list[int], sp.Expr
 
 
 _BOUNDED_OF = {sp.tanh: "tanh", sp.atan: "atan"}
+#: Functions whose derivative is not continuous somewhere (no Taylor argument through them).
+_NONSMOOTH_FUNCTIONS = (sp.Abs, sp.sign, sp.Piecewise, sp.Min, sp.Max, sp.Heaviside, sp.floor, sp.ceiling)
 _UNBOUNDED_OF = {sp.asinh: "asinh"}
 
 
@@ -308,6 +327,206 @@ def _monotone_piece(t: sp.Expr, hv: tuple[sp.Symbol, ...], num: Mapping[sp.Symbo
     rtext = (f"{name} grows without bound with s, which grows without bound in ({names})" if radial
              else f"{name} is bounded or s is not shown to grow without bound")
     return vs, radial, text, rtext
+
+
+#: Functions bounded on the whole line, by the enclosure of their range used in :func:`_everywhere`
+#: (``atan`` as ``pi/2`` times ``[-1, 1]``, exactly).
+_RANGE_OF: dict[type, tuple[int, int, sp.Expr]] = {
+    sp.sin: (-1, 1, sp.Integer(1)), sp.cos: (-1, 1, sp.Integer(1)), sp.tanh: (-1, 1, sp.Integer(1)),
+    sp.sech: (0, 1, sp.Integer(1)), sp.atan: (-1, 1, sp.pi / 2),
+}
+
+
+def _everywhere(e: sp.Expr, variables: Sequence[sp.Symbol], bits: int = 106) -> Interval | None:
+    """An enclosure of ``e(x)`` over every real ``x`` (the ``variables``), or None.
+
+    Each outermost ``sin, cos, tanh, sech, atan`` of an argument with a variable is replaced by
+    a new variable ranging over the function's range (``[-1, 1]``; ``[0, 1]``; ``pi/2 [-1, 1]``),
+    every occurrence independently (in ``e``, else in ``trigsimp(e)``, an equal expression): for each ``x`` the value ``e(x)`` is the replaced
+    expression at one point of the box of ranges, so the interval enclosure over that box
+    (:class:`~lasalle.verify.interval.IntervalFunction`) contains it.  None when a variable is
+    left outside such a function (``x sin x``, ``x^2``), another symbol is left, or the
+    enclosure is not finite (``1/cos x``).
+    """
+    vs = set(variables)
+    ranges: list[tuple[sp.Symbol, int, int]] = []
+
+    def walk(t: sp.Expr) -> sp.Expr:
+        if not (t.free_symbols & vs):
+            return t
+        spec = _RANGE_OF.get(type(t))
+        if spec is not None and len(t.args) == 1:
+            d = sp.Dummy("r", real=True)
+            ranges.append((d, spec[0], spec[1]))
+            return spec[2] * d
+        if not t.args:
+            return t
+        return t.func(*[walk(a) for a in t.args])
+
+    e = sp.sympify(e)
+    r = walk(e)
+    if r.free_symbols - {d for d, _, _ in ranges} and sp.count_ops(e) <= _MAX_OPS:
+        ranges.clear()
+        r = walk(sp.trigsimp(e))  # sinh(x)**2/cosh(x)**2 -> tanh(x)**2
+    if r.free_symbols - {d for d, _, _ in ranges}:
+        return None
+    try:
+        fn = IntervalFunction([d for d, _, _ in ranges], [r])
+    except ParameterError:
+        return None
+    with ctx.workprec(bits):
+        v = fn([Interval.between(lo, hi) for _, lo, hi in ranges])[0]
+    return v if v.finite else None
+
+
+def _fmt(v: Interval) -> str:
+    lo, hi = v.bounds()
+    return f"{lo:.6g}" if f"{lo:.6g}" == f"{hi:.6g}" else f"[{lo:.6g}, {hi:.6g}]"
+
+
+def _in(v: Interval) -> str:
+    """``"= 3"`` or ``"in [1, 2]"``."""
+    t = _fmt(v)
+    return ("in " if t.startswith("[") else "= ") + t
+
+
+def _positive_definite_matrices(M: list[list[Interval]]) -> tuple[bool, str]:
+    """Whether every symmetric matrix of the interval matrix ``M`` is positive definite.
+
+    Rows and columns are grouped into the blocks that ``M``'s exactly-zero entries separate (a
+    block-diagonal matrix is positive definite iff its blocks are); each block is scaled as
+    ``D A D`` with ``D`` diagonal, rational and ``~ 1/sqrt(mid(A_ii))`` (a congruence: it keeps
+    definiteness, and makes a badly scaled block well scaled), and ``-D A D`` is shown negative
+    definite by :func:`~lasalle.verify.interval.negative_definite` (Gershgorin's discs, or the
+    midpoint-radius test with Weyl's inequality)."""
+    n = len(M)
+    if any(not M[i][j].finite for i in range(n) for j in range(n)):
+        return False, "an entry is not bounded"
+
+    def zero(a: Interval) -> bool:
+        return a.lo == 0 and a.hi == 0
+
+    block = list(range(n))
+    for i in range(n):
+        for j in range(n):
+            if not zero(M[i][j]) and block[i] != block[j]:
+                old, new = block[j], block[i]
+                block = [new if b == old else b for b in block]
+    hows = []
+    for b in dict.fromkeys(block):
+        idx = [i for i in range(n) if block[i] == b]
+        d = []
+        for i in idx:
+            lo, hi = M[i][i].bounds()
+            if not lo > 0:
+                return False, f"a diagonal entry is not shown > 0 (enclosure [{lo:.6g}, {hi:.6g}])"
+            d.append(Fraction(1 / math.sqrt(0.5 * (lo + hi))).limit_denominator(10**12))
+        A = [[_neg(_mul(Interval.point(d[a] * d[c]), M[i][j])) for c, j in enumerate(idx)] for a, i in enumerate(idx)]
+        shown, how = negative_definite(A, strict=True)
+        if not shown:
+            return False, f"the block of rows {idx} is not shown positive definite: {how}"
+        hows.append(how)
+    how = "; ".join(dict.fromkeys(hows)).replace("Hessian", "matrix")
+    return True, f"block by block, each scaled to a unit diagonal (a congruence), minus it: {how}"
+
+
+def _coercive(E: sp.Expr, hv: tuple[sp.Symbol, ...], show=str) -> tuple[bool, str]:
+    """Whether ``E = h^T P(x) h + b(x)^T h + c(x)`` with ``P``, ``b``, ``c`` bounded on R^n and
+    ``P(x) >= lambda I`` uniformly, ``lambda > 0``: then ``E >= lambda |h|^2 - B |h| - C -> oo``.
+
+    ``E`` is numeric (the gains substituted) in ``h = x - x*``.  Each expanded term is ``h_i h_j``,
+    ``h_i`` or 1 times a coefficient that is constant or bounded on R^n (:func:`_everywhere`);
+    every symmetric matrix of the interval matrix of ``P``'s enclosures is shown positive
+    definite (:func:`~lasalle.verify.interval.negative_definite` of ``-P``: Gershgorin's discs or
+    the midpoint-radius test), which holds on a compact set of matrices, so with a uniform
+    ``lambda``.  Returns ``(shown, the argument or why not)``."""
+    n = len(hv)
+    quad: dict[tuple[int, int], sp.Expr] = {}
+    lin: dict[int, sp.Expr] = {}
+    rest = sp.Integer(0)
+    for t in sp.Add.make_args(sp.expand(E)):
+        idx, other = _poly_split(t, hv)
+        if len(idx) > 2:
+            return False, f"the term {show(t)} has degree {len(idx)} > 2 in x - x*"
+        if len(idx) == 2:
+            quad[(idx[0], idx[1])] = quad.get((idx[0], idx[1]), sp.Integer(0)) + other
+        elif len(idx) == 1:
+            lin[idx[0]] = lin.get(idx[0], sp.Integer(0)) + other
+        else:
+            rest = rest + t
+    if not quad:
+        return False, "V has no terms of degree two in x - x*"
+    P: list[list[Interval]] = [[Interval.point(0) for _ in range(n)] for _ in range(n)]
+    half = Interval.point(Fraction(1, 2))
+    for (i, j), c in quad.items():
+        v = _everywhere(c, hv)
+        if v is None:
+            return False, f"the coefficient {show(c)} of {show(hv[i] * hv[j])} is not shown bounded"
+        if i == j:
+            P[i][i] = v
+        else:
+            P[i][j] = P[j][i] = _mul(half, v)
+    missing = [show(hv[i]) for i in range(n) if all(P[i][j].finite and P[i][j].lo == 0 and P[i][j].hi == 0
+                                                     for j in range(n))]
+    if missing:
+        return False, f"the degree-two part of V does not involve {', '.join(missing)}"
+    shown, how = _positive_definite_matrices(P)
+    if not shown:
+        return False, f"the degree-two part h^T P h is not shown uniformly positive definite ({how})"
+    b_texts = []
+    for i, c in sorted(lin.items()):
+        v = _everywhere(c, hv)
+        if v is None:
+            return False, f"the coefficient {show(c)} of {show(hv[i])} is not shown bounded"
+        b_texts.append(f"the coefficient of {show(hv[i])} {_in(v)}")
+    c_enc = _everywhere(rest, hv) if rest != 0 else Interval.point(0)
+    if c_enc is None:
+        return False, f"the terms {show(rest)} of degree zero in x - x* are not shown bounded"
+    P_text = "[" + ", ".join("[" + ", ".join(_fmt(P[i][j]) for j in range(n)) + "]" for i in range(n)) + "]"
+    return True, (
+        "V = h^T P(x) h + b(x)^T h + c(x) in h = x - x* with coefficients constant or bounded on R^n "
+        "(sin, cos, tanh, sech in [-1, 1], atan in [-pi/2, pi/2]; each occurrence independently): "
+        f"P(x) in {P_text} for h = ({', '.join(show(h) for h in hv)}), every symmetric matrix of which is positive "
+        f"definite ({how}; a compact set of matrices, so P(x) >= lambda I with one lambda > 0)"
+        + (f"; b(x): {', '.join(b_texts)}" if b_texts else "") + f"; c(x) {_in(c_enc)}; so "
+        "V >= lambda |h|^2 - B |h| - C -> oo as |x| -> oo"
+    )
+
+
+def _strongly_convex(E: sp.Expr, hv: tuple[sp.Symbol, ...], show=str) -> tuple[bool, str]:
+    """Whether ``E`` (numeric, in ``h = x - x*``) is strongly convex with its minimum 0 at ``h = 0``.
+
+    ``E(0) = 0`` and ``grad E(0) = 0`` exactly (SymPy), ``E`` smooth, and every symmetric matrix
+    of the enclosure of the Hessian over R^n (each entry by :func:`_everywhere`) positive
+    definite: a compact set, so ``H(x) >= lambda I`` with one ``lambda > 0``, and by Taylor's
+    theorem with the integral remainder ``E(h) >= lambda |h|^2 / 2``: ``E`` is positive definite
+    and radially unbounded.  Returns ``(shown, the argument or why not)``."""
+    n = len(hv)
+    if E.has(*_NONSMOOTH_FUNCTIONS):
+        return False, "V is not smooth"
+    zero = {h: 0 for h in hv}
+    if is_exactly_zero(E.xreplace(zero)) is not True:
+        return False, "V(x*) = 0 is not shown exactly"
+    grad = [sp.diff(E, h) for h in hv]
+    if not all(is_exactly_zero(g.xreplace(zero)) is True for g in grad):
+        return False, "grad V(x*) = 0 is not shown exactly"
+    H: list[list[Interval]] = [[Interval.point(0)] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            v = _everywhere(sp.diff(grad[i], hv[j]), hv)
+            if v is None:
+                return False, f"the Hessian entry d2V/d{show(hv[i])}d{show(hv[j])} is not shown bounded"
+            H[i][j] = H[j][i] = v
+    shown, how = _positive_definite_matrices(H)
+    if not shown:
+        return False, f"the Hessian of V is not shown uniformly positive definite ({how})"
+    H_text = "[" + ", ".join("[" + ", ".join(_fmt(H[i][j]) for j in range(n)) + "]" for i in range(n)) + "]"
+    return True, (
+        f"V(x*) = 0 and grad V(x*) = 0 exactly, and the Hessian of V lies in {H_text} at every state (entries "
+        "bounded by the ranges of sin, cos, tanh), every symmetric matrix of which is positive definite "
+        f"({how}; a compact set of matrices, so H(x) >= lambda I with one lambda > 0): by Taylor's theorem "
+        "V(x) >= lambda |x - x*|^2 / 2 (strongly convex), so V is positive definite and grows without bound"
+    )
 
 
 def _aux_coordinates(st: tuple[sp.Symbol, ...], star: tuple[sp.Rational, ...], aux: Mapping[sp.Symbol, Any] | None):
@@ -570,6 +789,12 @@ def positive_definite(
         return done(Status.PROVEN, Scope.GLOBAL, Status.PROVEN, None,
                     "V is positive definite at every state" + every + where + ": " + "; ".join(sp_.texts)
                     + "; so V = 0 forces x = x*")
+    # global, numeric: strongly convex with its minimum 0 at x* (in x - x*, the gains' values)
+    convex, why = _strongly_convex(co.shifted(Vn), co.h, co.text)
+    steps.append(("" if convex else "not shown strongly convex: ") + why)
+    if convex:
+        return done(Status.PROVEN, Scope.GLOBAL, Status.PROVEN, None,
+                    "V is positive definite at every state (at the gains' values): " + why)
     # local: gradient and Hessian at x*
     Vhn = co.shifted(Vn)
     at0 = {h: 0 for h in co.h}
@@ -685,13 +910,25 @@ def radially_unbounded(
     num = {g: exact(v) for g, v in (values or {}).items()}
     st2, star2, inverse, aux_text, transfers = _aux_coordinates(st, star, aux)
     co2 = _Coords(st2, star2)
-    s = _split_V(co2.shifted(sp.expand(sp.sympify(V).xreplace(inverse)) if inverse else sp.sympify(V)), co2.h,
-                 num, co2.text)
+    Vh = co2.shifted(sp.expand(sp.sympify(V).xreplace(inverse)) if inverse else sp.sympify(V))
+    s = _split_V(Vh, co2.h, num, co2.text)
+    where = (f" ({aux_text}; |x| -> oo implies |new coordinates| -> oo: constant coefficients, continuous "
+             "offsets)") if aux_text else ""
     if s.ok and s.covered == set(range(len(st))) and s.radial and transfers:
-        where = (f" ({aux_text}; |x| -> oo implies |new coordinates| -> oo: constant coefficients, continuous "
-                 "offsets)") if aux_text else ""
         return Radial(status=Status.PROVEN, argument="V >= its pieces, each >= 0 and growing without bound in its "
                       "coordinates, which together are all the states" + where + ": " + "; ".join(s.radial_texts))
+    coercive, why_not = False, ""
+    if transfers:
+        Vhn = numeric(Vh, values)
+        coercive, why_not = _coercive(Vhn, co2.h, co2.text)
+        if coercive:
+            return Radial(status=Status.PROVEN, argument="a quadratic part that dominates the rest (at the gains' "
+                          "values)" + where + ": " + why_not)
+        convex, why_not_convex = _strongly_convex(Vhn, co2.h, co2.text)
+        if convex:
+            return Radial(status=Status.PROVEN, argument="V is strongly convex (at the gains' values)" + where + ": "
+                          + why_not_convex)
+        why_not += f"; not shown strongly convex: {why_not_convex}"
     Vn = co.shifted(numeric(V, values))
     t = sp.Dummy("t", positive=True)
     n = len(st)
@@ -716,7 +953,7 @@ def radially_unbounded(
         if bounded:
             return Radial(status=Status.REFUTED, direction=tuple(float(v) for v in d), limit=str(lim),
                           argument=f"V stays bounded along the ray x* + t {d}: its limit as t -> oo is {lim}")
-    why = "; ".join(s.texts + s.radial_texts)
+    why = "; ".join(s.texts + s.radial_texts + ([f"not a dominant quadratic part: {why_not}"] if why_not else []))
     return Radial(status=Status.UNKNOWN, argument="no split of V into growing pieces covers every state, and V grows "
                   "along every ray tried" + (f" ({why})" if why else ""))
 
@@ -755,6 +992,10 @@ class Invariance:
         The implications, in order.
     argument : str
     invariant : Equilibrium or None
+    scope : Scope or None
+        Where a proven status holds: ``global`` (every solution that stays in E), or ``box`` (every
+        solution that stays in E and in the box: enough for LaSalle's principle on a level set
+        inside the box, not for a global conclusion); None unless proven.
     """
 
     status: Status
@@ -762,11 +1003,13 @@ class Invariance:
     chain: tuple[str, ...]
     argument: str
     invariant: Equilibrium | None = None
+    scope: Scope | None = None
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict of every field."""
         return {"status": self.status.value, "E": list(self.E), "chain": list(self.chain), "argument": self.argument,
-                "invariant": None if self.invariant is None else self.invariant.to_json()}
+                "invariant": None if self.invariant is None else self.invariant.to_json(),
+                "scope": None if self.scope is None else self.scope.value}
 
 
 def _zero_alternatives(t: sp.Expr, variables: Sequence[sp.Symbol]) -> list[list[sp.Expr]] | None:
@@ -884,6 +1127,100 @@ class _Branch:
     eqs: list[sp.Expr]
     subs: dict[sp.Symbol, sp.Expr]
     chain: list[str]
+    box_only: bool = False  #: some step holds only on the box
+    tried: set[sp.Expr] = field(default_factory=set)  #: equations the one-unknown step did not settle
+
+
+#: Sub-intervals the one-unknown step may examine on the box.
+_ROOT_PIECES = 4096
+
+
+#: Functions analytic on the whole real line.
+_ANALYTIC = (sp.sin, sp.cos, sp.exp, sp.tanh, sp.sinh, sp.cosh, sp.sech, sp.atan, sp.asinh)
+
+
+def _analytic(e: sp.Expr, u: sp.Symbol) -> bool:
+    """Whether ``e`` is built from ``u`` and constants by ``+``, ``*``, powers with non-negative
+    integer exponents and the functions of :data:`_ANALYTIC` alone: then it is analytic (so
+    continuously differentiable) in ``u`` on all of R, with no pole or branch point."""
+    if u not in e.free_symbols:
+        return True
+    if e == u:
+        return True
+    if e.is_Add or e.is_Mul:
+        return all(_analytic(a, u) for a in e.args)
+    if e.is_Pow:
+        return e.exp.is_Integer and e.exp >= 0 and _analytic(e.base, u)
+    if isinstance(e, _ANALYTIC) and len(e.args) == 1:
+        return _analytic(e.args[0], u)
+    return False
+
+
+def _unique_root(g: sp.Expr, u: sp.Symbol, u_star: sp.Rational, values: Mapping[sp.Symbol, Any] | None,
+                 bounds: Sequence[tuple[Fraction, Fraction]] | None, index: int) -> tuple[Scope, str] | None:
+    """Whether ``u = u*`` is the only real solution of ``g(u) = 0`` (``g`` of the one unknown ``u``,
+    the gains at their values): ``(scope, the argument)`` or None.
+
+    ``g(u*) = 0`` exactly (SymPy), ``g`` analytic on R (:func:`_analytic`: no pole, branch point
+    or kink, so the mean value theorem applies on every interval) and:
+
+    * *global*: ``g'`` has one strict sign on R -- its enclosure over every real ``u``
+      (:func:`_everywhere`: ``sin``, ``cos``, ``tanh`` in their ranges) excludes 0, or the sign
+      rules show ``g' > 0`` or ``< 0``; then ``g`` is strictly monotone and ``u*`` its only root;
+    * *box* (``bounds`` given): ``[a, b]``, the box's side in ``u``, is split (first at ``u*``)
+      into pieces on each of which either the enclosure of ``g`` excludes 0 (no root) or the piece
+      contains ``u*`` and the enclosure of ``g'`` excludes 0 (``g`` strictly monotone there: its
+      only root is ``u*``), at most :data:`_ROOT_PIECES` pieces, none narrower than ``2^-40 (b - a)``.
+    """
+    gn = numeric(g, values)
+    if gn.free_symbols != {u} or not _analytic(gn, u) or is_exactly_zero(gn.xreplace({u: u_star})) is not True:
+        return None
+    dg = sp.diff(gn, u)
+    try:
+        fn = IntervalFunction([u], [gn, dg])
+    except ParameterError:
+        return None
+    gains = " (at the gains' values)" if gn != g else ""
+    head = f"{g} = 0{gains} => {u} = {u_star}"
+    v = _everywhere(dg, [u])
+    if v is not None and (v.lo > 0 or v.hi < 0):
+        return Scope.GLOBAL, (
+            f"{head}: its derivative in {u}, {dg}, lies in {_fmt(v)} for every real {u} (sin, cos, tanh bounded "
+            f"by their ranges), so it is strictly {'increasing' if v.lo > 0 else 'decreasing'} on R and vanishes "
+            f"only at {u} = {u_star}")
+    why: list[str] = []
+    sg = sign(dg, why)
+    if sg in (POS, NEG):
+        return Scope.GLOBAL, (
+            f"{head}: its derivative in {u}, {dg}, is {'> 0' if sg == POS else '< 0'} at every {u} "
+            f"({'; '.join(dict.fromkeys(why))}), so it is strictly monotone on R and vanishes only at {u} = {u_star}")
+    if bounds is None:
+        return None
+    a, b = bounds[index]
+    us = _fraction(u_star)
+    if not a <= us <= b:
+        return None
+    stack = [(lo, hi) for lo, hi in ((a, us), (us, b)) if lo < hi]
+    pieces = 0
+    with ctx.workprec(106):
+        while stack:
+            lo, hi = stack.pop()
+            pieces += 1
+            if pieces > _ROOT_PIECES:
+                return None
+            gv, dv = fn([Interval.between(lo, hi)])
+            if gv.finite and (gv.lo > 0 or gv.hi < 0):
+                continue
+            if lo <= us <= hi and dv.finite and (dv.lo > 0 or dv.hi < 0):
+                continue
+            if hi - lo < (b - a) / 2**40:  # a root other than u* (or a double root at it), likely
+                return None
+            mid = (lo + hi) / 2
+            stack += [(lo, mid), (mid, hi)]
+    return Scope.BOX, (
+        f"{head} for {u} in [{float(a):.6g}, {float(b):.6g}] (the box): {pieces} sub-intervals, on each of which "
+        f"the enclosure of {g} excludes 0 or, next to {u} = {u_star}, that of its derivative {dg} does (strictly "
+        "monotone there)")
 
 
 def invariance(
@@ -895,6 +1232,7 @@ def invariance(
     values: Mapping[sp.Symbol, Any] | None = None,
     aux: Mapping[sp.Symbol, Any] | None = None,
     box: Box | Sequence[tuple[Any, Any]] | None = None,
+    scope: Scope = Scope.GLOBAL,
     derivatives: int = 4,
     starts: int = 64,
     seed: int = 0,
@@ -915,7 +1253,13 @@ def invariance(
         Auxiliary coordinates that ``V_dot`` may be written in, by their definition in the
         states (backstepping: ``{z: xi - k0(q, dq)}`` for ``V_dot = -dq**2 - k*z**2``).
     box : Box or sequence of (lower, upper), optional
-        Where to search for other equilibria (default ``x* +- 4``).
+        Where to search for other equilibria (default ``x* +- 4``), and where the claim holds
+        with ``scope=Scope.BOX``.
+    scope : Scope
+        The claim wanted: ``GLOBAL`` (the default: every step holds at every state) or ``BOX``
+        (steps may also hold only on ``box``: the only solution that stays in E and in the box
+        is x*; the result's ``scope`` says which was shown).  A caller that concludes global
+        stability from ``status`` alone must keep the default.
     derivatives : int
         Rounds of time derivatives of the defining equations, >= 1.
     starts, seed : int
@@ -928,13 +1272,18 @@ def invariance(
     Raises
     ------
     ParameterError, ShapeError
-        For bad states, ``f``, ``x_star`` or ``aux``.
+        For bad states, ``f``, ``x_star``, ``aux`` or ``scope`` (``BOX`` without a box).
     """
     st, star = _check(states, x_star)
     if len(f) != len(st):
         raise ShapeError(f"f needs one component per state ({len(st)}); got {len(f)}")
     if not (isinstance(derivatives, int) and derivatives >= 1):
         raise ParameterError(f"derivatives must be an integer >= 1; got {derivatives!r}")
+    if scope not in (Scope.GLOBAL, Scope.BOX):
+        raise ParameterError(f"scope must be Scope.GLOBAL or Scope.BOX; got {scope!r}")
+    if scope is Scope.BOX and box is None:
+        raise ParameterError("scope=Scope.BOX needs the box the claim is about; pass box=...")
+    root_box = _bounds_of(box, len(st)) if scope is Scope.BOX else None
     fs = [sp.sympify(e) for e in f]
     aux_map = {sp.sympify(k): sp.sympify(v) for k, v in (aux or {}).items()}
     bad = [k for k in aux_map if not isinstance(k, sp.Symbol) or k in st]
@@ -983,9 +1332,11 @@ def invariance(
     chain: list[str] = [head]
     other: Equilibrium | None = None
     all_ok = True
+    box_only = False
     for eqs in branches0:
         state_eqs = [sp.sympify(e).xreplace(aux_map) for e in eqs]
-        ok, lines, point = _settle_branch(st, fs, state_eqs, star, derivatives)
+        ok, lines, point, on_box = _settle_branch(st, fs, state_eqs, star, derivatives, values, root_box)
+        box_only |= on_box
         where = f"on E: {', '.join(f'{e} = 0' for e in eqs)}"
         chain.extend(" => ".join([where] + ([ln] if ln else [])) for ln in lines)
         if point is not None:
@@ -997,9 +1348,12 @@ def invariance(
                           argument=f"E contains the equilibrium {other.x} != x* ({other.how}): an invariant set "
                           "other than x*")
     if all_ok:
+        where = (" (on the box: a solution that stays in E and in the box)" if box_only else "")
         return Invariance(status=Status.PROVEN, E=E_text, chain=tuple(chain),
+                          scope=Scope.BOX if box_only else Scope.GLOBAL,
                           argument="a solution that stays in E satisfies every defining equation and its time "
-                          "derivatives along f for all t, and these force x = x*: " + "; ".join(chain[1:]))
+                          "derivatives along f for all t, and these force x = x*" + where + ": "
+                          + "; ".join(chain[1:]))
     result = _other_equilibrium(st, fs, star, values, box, starts, seed)
     if result is not None:
         return Invariance(status=Status.REFUTED, E=E_text, chain=tuple(chain), invariant=result,
@@ -1010,9 +1364,11 @@ def invariance(
                       "other equilibrium was found")
 
 
-def _settle_branch(st, fs, eqs, star, rounds: int) -> tuple[bool, list[str], Equilibrium | None]:
+def _settle_branch(st, fs, eqs, star, rounds: int, values=None, bounds=None
+                   ) -> tuple[bool, list[str], Equilibrium | None, bool]:
     """Whether the alternative ``eqs = 0`` of E forces x = x* (or is empty) for solutions that
-    stay in it; one chain line per sub-alternative; an equilibrium != x* that it forces, if any.
+    stay in it; one chain line per sub-alternative; an equilibrium != x* that it forces, if any;
+    whether some step holds only on the box (``bounds``: the box of ``scope=BOX``, else None).
 
     Sub-alternatives come from equations that factor: a solution in E satisfies, at each time,
     one factor; by Baire's theorem one factor vanishes on a whole time interval, where the
@@ -1023,22 +1379,24 @@ def _settle_branch(st, fs, eqs, star, rounds: int) -> tuple[bool, list[str], Equ
     ok = True
     found: Equilibrium | None = None
     explored = 0
+    box_only = False
     while stack:
         br = stack.pop()
         explored += 1
         if explored > 32:
-            return False, lines + ["too many alternatives"], found
-        res = _solve_branch(st, fs, br, star, rounds, stack)
+            return False, lines + ["too many alternatives"], found, box_only
+        res = _solve_branch(st, fs, br, star, rounds, stack, values, bounds)
         lines.append(" => ".join(br.chain))
+        box_only |= br.box_only
         if res == "x*" or res == "empty":
             continue
         if isinstance(res, Equilibrium):
             found = res
         ok = False
-    return ok, lines, found
+    return ok, lines, found, box_only
 
 
-def _solve_branch(st, fs, br: _Branch, star, rounds, stack) -> Any:
+def _solve_branch(st, fs, br: _Branch, star, rounds, stack, values=None, bounds=None) -> Any:
     variables = list(st)
     current = [sp.sympify(e) for e in br.eqs]
     eqs0 = set(current)
@@ -1076,11 +1434,30 @@ def _solve_branch(st, fs, br: _Branch, star, rounds, stack) -> Any:
                     others = [e for e in pending[k + 1:]] + rest + vanishing
                     for fac in facs[1:]:
                         stack.append(_Branch(eqs=[fac] + others, subs=dict(br.subs),
-                                             chain=br.chain + [f"{gs} = 0 => {fac} = 0 (one factor)"]))
+                                             chain=br.chain + [f"{gs} = 0 => {fac} = 0 (one factor)"],
+                                             box_only=br.box_only))
                     br.chain.append(f"{gs} = 0 => {facs[0]} = 0 (one factor; the others in turn)")
                     rest.append(facs[0])
                     changed = True
                     continue
+                # one equation in one unknown: x*'s value its only root (strict monotonicity)
+                unknowns = [v for v in variables if v not in br.subs and v in gs.free_symbols]
+                if len(unknowns) == 1 and gs not in br.tried:
+                    u = unknowns[0]
+                    i = variables.index(u)
+                    root = _unique_root(gs, u, star[i], values, bounds, i)
+                    if root is None:
+                        br.tried.add(gs)
+                    else:
+                        where, text = root
+                        val = star[i]
+                        br.subs = {a: sp.cancel(e.xreplace({u: val})) for a, e in br.subs.items()}
+                        br.subs[u] = val
+                        vanishing.append(u - val)
+                        br.chain.append(text)
+                        br.box_only |= where is Scope.BOX
+                        changed = True
+                        continue
                 rest.append(gs)
             pending = rest
         vanishing.extend(pending)
