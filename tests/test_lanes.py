@@ -1,11 +1,12 @@
 """The lane-parallel kernel (``lasalle.sim._lanes``) against the scalar kernel it must equal.
 
-Oracle: :func:`lasalle.sim._kernel._run_range`, the scalar reference path, run on the same
-glue functions.  :func:`_run_lanes_exact` (the stage pass without fused multiply-adds) must
-equal it bit for bit in every output, status and step count: the per-lane algorithm is
+Oracle: :func:`lasalle.sim._kernel.run_range`, the scalar reference path, run on the same
+glue functions.  :func:`lasalle.sim._lanes.run_lanes` with the exact passes
+(``closed_loop(..., exact=True)``: the stage and output passes without fused multiply-adds)
+must equal it bit for bit in every output, status and step count: the per-lane algorithm is
 ``integrate_one``'s, and every floating-point operation is the same operation on the same
-operands.  :func:`_run_lanes` (the stage pass with ``contract``) rounds differently where LLVM
-fuses ``a * b + c``; its difference from the scalar path is bounded below, with the reason.
+operands.  With the fused passes (``contract``) it rounds differently where LLVM fuses
+``a * b + c``; its difference from the scalar path is bounded below, with the reason.
 
 The systems are written here with the glue signatures of issue 10 (``control(pp, pc, x)``,
 ``plant(pp, x, u)``, ``storage``, ``event``, ``switch``, ``supply``), independent of the
@@ -32,7 +33,7 @@ from numba import njit
 
 from lasalle import vmath
 from lasalle.sim import _kernel
-from lasalle.sim import _lanes as L
+from lasalle.sim.glue import LANE_ROLES, closed_loop
 from lasalle.sim.tableaus import DOPRI5, RK4
 
 glue = njit(error_model="numpy", nogil=True, inline="always")
@@ -223,46 +224,22 @@ def sc_supply(pp, pc, x, u):
 W = 4
 
 
-@njit(error_model="numpy", nogil=True)
-def scalar_arm(lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored):
-    _kernel._run_range(arm_control, arm_plant, arm_storage, no_event, no_switch, arm_supply,
-                       4, 2, 9, 7, lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored)
+def entries(shape, **functions):
+    """``(scalar, fused lanes, exact lanes, the fused path's compiled functions)`` of a system."""
+    scalar, fused, compiled = closed_loop(functions, shape, W)
+    _, exact, _ = closed_loop(functions, shape, W, exact=True)
+    return scalar, fused, exact, compiled
 
 
-@njit(error_model="numpy", nogil=True)
-def exact_arm(lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored):
-    L._run_lanes_exact(arm_control, arm_plant, arm_storage, no_event, no_switch, arm_supply,
-                       4, 2, 9, 7, 4, lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored)
-
-
-@njit(error_model="numpy", nogil=True)
-def fast_arm(lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored):
-    L._run_lanes(arm_control, arm_plant, arm_storage, no_event, no_switch, arm_supply,
-                 4, 2, 9, 7, 4, lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored)
-
-
-@njit(error_model="numpy", nogil=True)
-def scalar_body(lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored):
-    _kernel._run_range(body_control, body_plant, body_storage, body_event, body_switch, body_supply,
-                       6, 3, 20, 3, lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored)
-
-
-@njit(error_model="numpy", nogil=True)
-def exact_body(lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored):
-    L._run_lanes_exact(body_control, body_plant, body_storage, body_event, body_switch, body_supply,
-                       6, 3, 20, 3, 4, lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored)
-
-
-@njit(error_model="numpy", nogil=True)
-def scalar_sc(lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored):
-    _kernel._run_range(sc_control, sc_plant, sc_storage, no_event, no_switch, sc_supply,
-                       1, 1, 2, 1, lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored)
-
-
-@njit(error_model="numpy", nogil=True)
-def exact_sc(lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored):
-    L._run_lanes_exact(sc_control, sc_plant, sc_storage, no_event, no_switch, sc_supply,
-                       1, 1, 2, 1, 4, lo, hi, PP, PC, X0, te, tf, method, settings, outputs, monitored)
+scalar_arm, fast_arm, exact_arm, arm_compiled = entries(
+    (4, 2, 9, 7), control=arm_control, plant=arm_plant, storage=arm_storage, event=no_event, switch=no_switch,
+    supply=arm_supply)
+scalar_body, _, exact_body, _ = entries(
+    (6, 3, 20, 3), control=body_control, plant=body_plant, storage=body_storage, event=body_event,
+    switch=body_switch, supply=body_supply)
+scalar_sc, _, exact_sc, _ = entries(
+    (1, 1, 2, 1), control=sc_control, plant=sc_plant, storage=sc_storage, event=no_event, switch=no_switch,
+    supply=sc_supply)
 
 
 # --- running a batch -------------------------------------------------------------------------
@@ -501,16 +478,15 @@ def test_contract_path_as_accurate_as_scalar():
 
 # --- vectorisation of the stage loop -------------------------------------------------------------
 def test_stage_loop_is_vectorised():
-    """The compiled lane kernel holds packed-double FMAs and multiplies on 256-bit registers.
-
-    (The stage pass is its own function; its assembly is linked into the entry point's.)"""
+    """The system's compiled stage pass holds packed-double FMAs and multiplies on 256-bit registers."""
     features = llvm.get_host_cpu_features()
     if not (features.get("avx2", False) and features.get("fma", False)):
         pytest.skip("the host has no AVX2 + FMA: nothing to check at W = 4")
     PP, PC, X0 = arm_batch(4, seed=10)
     method, settings = method_settings()
     run(fast_arm, PP, PC, X0, TE, 1.0, method, settings)
-    asm = "\n".join(fast_arm.inspect_asm().values())
+    stage = arm_compiled()[LANE_ROLES.index("stage")]
+    asm = stage._library.get_asm_str()
     packed_fma = len(re.findall(r"\bvfn?m(?:add|sub)\d+pd\s+[^\n]*%ymm", asm))
     packed_mul = len(re.findall(r"\bvmulpd\s+[^\n]*%ymm", asm))
     assert packed_fma > 50 and packed_mul > 20, (packed_fma, packed_mul)

@@ -30,7 +30,6 @@ import zlib
 import numpy as np
 import pytest
 from llvmlite import binding as llvm
-from numba import njit
 
 import lasalle as L
 from lasalle import Controller, Input, Param, Plant, State, vmath
@@ -214,22 +213,27 @@ def test_default_path_and_argument():
 
 
 def test_generated_stage_loop_is_vectorised():
-    """The lane entry point of a declared system's generated glue holds packed-double FMAs and
-    multiplies on 256-bit registers (a refactor that scalarises the stage loop fails here)."""
+    """The lane stage pass of a declared system's generated glue holds packed-double FMAs and
+    multiplies on 256-bit registers (a refactor that scalarises the stage loop fails here), and
+    the lane kernel on that freshly compiled family gives simulate's lane result."""
     features = llvm.get_host_cpu_features()
     if not (features.get("avx2", False) and features.get("fma", False)):
         pytest.skip("the host has no AVX2 + FMA: nothing to check at W = 4")
+    from lasalle.sim import _lanes
+    from lasalle.sim.glue import LANE_ROLES, compile_family
+
     arm, ctrl = L.TwoLinkArm(), L.PassivityArm()
     glue = glue_for(type(arm), type(ctrl))
-    # the entry point compiled afresh (Numba hides the assembly of code loaded from its cache)
-    run = njit(error_model="numpy", nogil=True)(glue.run_lanes.py_func)
+    # the family compiled afresh (Numba hides the assembly of code loaded from its cache)
+    compiled, addresses = compile_family(glue.module.LANE, LANE_ROLES, cache=False)
     x0 = _states(arm, 8, seed=2)
     tr = L.simulate(arm, ctrl, x0, 0.5, lanes=True)
     method, settings, outputs = _entry_arguments(tr, x0)
-    run(0, 8, np.repeat(arm.params()[None], 8, 0), np.repeat(ctrl.params()[None], 8, 0), x0, tr.t, 0.5,
-        method, settings, outputs, None)
+    _lanes.run_lanes(addresses, glue.n, glue.m, glue.NP, glue.NC, (0,) * glue.lanes, 0, 8,
+                     np.repeat(arm.params()[None], 8, 0), np.repeat(ctrl.params()[None], 8, 0), x0, tr.t, 0.5,
+                     method, settings, outputs, None)
     np.testing.assert_array_equal(outputs[0], tr.x)
-    asm = "\n".join(run.inspect_asm().values())
+    asm = compiled[LANE_ROLES.index("stage")]._library.get_asm_str()
     packed_fma = len(re.findall(r"\bvfn?m(?:add|sub)\d+pd\s+[^\n]*%ymm", asm))
     packed_mul = len(re.findall(r"\bvmulpd\s+[^\n]*%ymm", asm))
     assert packed_fma > 50 and packed_mul > 20, (packed_fma, packed_mul)

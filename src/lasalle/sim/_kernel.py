@@ -2,13 +2,19 @@
 
 ``integrate_one`` advances one closed-loop run with its own parameters and, for adaptive
 tableaus, its own step sequence.  The method is data (``c, A, b, b_err, dense``: see
-:mod:`lasalle.sim.tableaus`).  The system arrives as six functions generated from its
-declaration by :mod:`lasalle.sim.glue` (control, plant, storage, event, switch, supply) passed
-as arguments, and the tuple lengths as literals, from the generated entry point ``run``: each
-system is compiled to its own machine code in which states and parameters are tuples held in
-registers, the closed-loop right-hand side is inlined, and nothing is allocated or
-reference-counted inside the step loop.  The entry points release the GIL, so
-:mod:`lasalle.sim.simulate` runs chunks of a batch on several threads.
+:mod:`lasalle.sim.tableaus`).
+
+The system arrives as data too: ``fns``, the addresses of its functions (C callbacks compiled
+by :mod:`lasalle.sim.glue` from the declaration, kept alive by their owner) with the fixed
+signatures :data:`RHS`, :data:`CONTROL`, :data:`STORAGE`, :data:`EVENT`, :data:`SWITCH`,
+:data:`SUPPLY`, on pointers to float64 rows (parameters, states, inputs), and the lengths
+``n, m, NP, NC`` as ordinary integers.  Inside, each address becomes a first-class function
+value (:func:`function_at`): integers, not ``FunctionType`` arguments, because Numba types a
+tuple of C callbacks in Python at every call (about 150 us for six).  The kernel therefore does not depend on the
+system: :func:`run_range` is compiled once per machine and cached on disk (``cache=True``), and
+a new system compiles only its own small functions, which an indirect call (a few nanoseconds)
+reaches.  Nothing is allocated or reference-counted inside the step loop.  The entry points
+release the GIL, so :mod:`lasalle.sim.simulate` runs chunks of a batch on several threads.
 
 Stopping.  ``outputs`` may hold an eighth array after the seven results, ``stop``: ``(1,)
 int64``, zero while the batch may run.  Another thread (the one that received Ctrl-C) sets
@@ -21,19 +27,79 @@ kernel that takes ``outputs`` (the lane kernel included).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-from numba import literally, njit
-from numba.extending import overload
-from numba.np.unsafe.ndarray import to_fixed_tuple
+from numba import njit, types
+from numba.core import cgutils
+from numba.core.errors import NumbaExperimentalFeatureWarning
+from numba.extending import intrinsic, overload
 
 from .. import vmath
 from .._formula import FORMULA_OPTIONS
 
-# Not cached on their own: a kernel function's cache index would list every system's glue
-# functions in its signatures (and Numba re-pickles the whole index on each save).  The
-# generated entry point of each system is cached, with this code linked in (sim/glue.py).
+# The kernels take the system's functions as first-class function values, on purpose.
+warnings.filterwarnings("ignore", ".*First-class function type", NumbaExperimentalFeatureWarning)
+
+#: Options of the kernel's helpers (compiled into the cached entry points, not cached alone).
 JIT_OPTIONS = dict(error_model="numpy", nogil=True)
 INLINE_OPTIONS = FORMULA_OPTIONS
+#: Options of the entry points: compiled once per machine, for every system.
+ENTRY_OPTIONS = {**JIT_OPTIONS, "cache": True}
+
+# --- the system's functions: fixed signatures on float64 rows ---------------------------------
+#: A pointer to a row of float64 (``pp``, ``pc``: parameters; ``x``: a state; ``u``: an input).
+ROW = types.CPointer(types.float64)
+#: ``rhs(pp, pc, x, u_hold, zoh, f_out)``: the closed-loop ``f`` at ``x`` into ``f_out``, under the
+#: held input ``u_hold`` when ``zoh`` is non-zero, else under the live control law.
+RHS = types.void(ROW, ROW, ROW, ROW, types.intp, ROW)
+#: ``control(pp, pc, x, u_out)``.
+CONTROL = types.void(ROW, ROW, ROW, ROW)
+#: ``storage(pp, pc, x) -> V``.
+STORAGE = types.float64(ROW, ROW, ROW)
+#: ``event(pp, x) -> g`` (a switch is due where ``g < 0``).  A plant without events passes the
+#: address 0 for ``event`` and ``switch``: the kernels then never call them.
+EVENT = types.float64(ROW, ROW)
+#: ``switch(pp, x_inout)``, in place.
+SWITCH = types.void(ROW, ROW)
+#: ``supply(pp, pc, x, u) -> nu^T y`` (NaN where the design makes no passivity claim).
+SUPPLY = types.float64(ROW, ROW, ROW, ROW)
+#: The order of ``fns``.
+SIGNATURES = {"rhs": RHS, "control": CONTROL, "storage": STORAGE, "event": EVENT, "switch": SWITCH,
+              "supply": SUPPLY}
+
+
+def function_at(sig):
+    """An intrinsic ``at(address) -> f``: the C function at an integer address as a first-class
+    function of signature ``sig`` (called through the pointer, no Python involved)."""
+    fnty = types.FunctionType(sig)
+
+    @intrinsic
+    def at(typingctx, address):
+        if not isinstance(address, types.Integer):
+            return None
+
+        def codegen(context, builder, signature, args):
+            f = cgutils.create_struct_proxy(fnty)(context, builder)
+            f.c_addr = builder.inttoptr(args[0], cgutils.voidptr_t)
+            f.py_addr = cgutils.get_null_value(cgutils.voidptr_t)
+            f.jit_addr = cgutils.get_null_value(cgutils.voidptr_t)
+            return f._getvalue()
+
+        return fnty(address), codegen
+
+    return at
+
+
+_rhs_at, _control_at, _storage_at, _event_at, _switch_at, _supply_at_address = (
+    function_at(sig) for sig in SIGNATURES.values())
+
+
+@njit(**INLINE_OPTIONS)
+def functions(fns):
+    """``(rhs, control, storage, event, switch, supply)`` from their addresses ``fns[:6]``."""
+    return (_rhs_at(fns[0]), _control_at(fns[1]), _storage_at(fns[2]), _event_at(fns[3]), _switch_at(fns[4]),
+            _supply_at_address(fns[5]))
 
 OK, DIVERGED, STEP_SIZE_TOO_SMALL, MAX_STEPS = 0, 1, 2, 3
 #: Status of a run stopped through the ``stop`` flag (not a :class:`~lasalle.sim.Status`: a
@@ -69,18 +135,21 @@ def _error_power(en, error_order):
     return vmath.exp(vmath.log(en) * (-1.0 / (error_order + 1)))
 
 
-@njit(**INLINE_OPTIONS)
-def _rhs(control, plant, pp, pc, x, zoh, u_hold):
-    """Closed-loop ``f`` at state tuple ``x``: the held input, or the live control law."""
-    if zoh:
-        return plant(pp, x, u_hold)
-    return plant(pp, x, control(pp, pc, x))
+@intrinsic
+def row(typingctx, ary, off):
+    """The address of ``ary.flat[off]`` (``ary`` C-contiguous) as a :data:`ROW` pointer.
 
+    Take it at the call that uses it: Numba may free an array after its last use, and a
+    pointer is not a use."""
+    if not (isinstance(ary, types.Array) and ary.layout == "C" and ary.dtype == types.float64):
+        return None
+    sig = ROW(ary, types.intp)
 
-@njit(**JIT_OPTIONS)
-def _rhs_call(control, plant, pp, pc, x, zoh, u_hold):
-    """:func:`_rhs` as a call, for the rare evaluations outside the stage loop (less code)."""
-    return _rhs(control, plant, pp, pc, x, zoh, u_hold)
+    def codegen(context, builder, sig, args):
+        a = context.make_array(sig.args[0])(context, builder, args[0])
+        return builder.gep(a.data, [args[1]], inbounds=True)
+
+    return sig, codegen
 
 
 @njit(**JIT_OPTIONS)
@@ -95,16 +164,19 @@ def _rms(v, y, y2, rtol, atol):
 
 
 @njit(**JIT_OPTIONS)
-def _initial_step(control, plant, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, error_order, t_span):
-    """Starting step of Hairer, Norsett & Wanner (1993), sec. II.4 (as in scipy)."""
+def _initial_step(rhs, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, error_order, t_span):
+    """Starting step of Hairer, Norsett & Wanner (1993), sec. II.4 (as in scipy).
+
+    ``pp, pc, u_hold``: :data:`ROW` pointers; ``y, f0``: arrays."""
     d0 = _rms(y, y, y, rtol, atol)
     d1 = _rms(f0, y, y, rtol, atol)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, t_span)
     y1 = np.empty(n)
+    f1 = np.empty(n)
     for k in range(n):
         y1[k] = y[k] + h0 * f0[k]
-    f1 = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y1, n), zoh, u_hold)
+    rhs(pp, pc, row(y1, 0), u_hold, zoh, row(f1, 0))
     for k in range(n):
         y1[k] = f1[k] - f0[k]
     d2 = _rms(y1, y, y, rtol, atol) / h0
@@ -116,23 +188,26 @@ def _initial_step(control, plant, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, err
 
 
 @njit(**INLINE_OPTIONS)
-def _interpolate(theta, y, y_new, K, h, has_dense, dense, s, n, out):
-    """State at ``t + theta h`` inside the step just taken, into ``out``.
+def _interpolate(theta, y, y_new, K, h, has_dense, dense, s, n, out, poly):
+    """State at ``t + theta h`` inside the step just taken, into ``out`` (``poly``: scratch of
+    ``s + 1`` entries).
 
     The tableau's continuous extension when it has one, else the cubic Hermite interpolant
     of the step's ends (values ``y, y_new``, slopes ``K[0], K[s]``).
     """
     if has_dense:
         d = dense.shape[1]
+        for q in range(s + 1):  # the weights' polynomials in theta, once for every state
+            acc = 0.0
+            pw = theta
+            for r_ in range(d):
+                acc += dense[q, r_] * pw
+                pw *= theta
+            poly[q] = acc
         for k in range(n):
             acc = 0.0
             for q in range(s + 1):
-                poly = 0.0
-                pw = theta
-                for r_ in range(d):
-                    poly += dense[q, r_] * pw
-                    pw *= theta
-                acc += K[q, k] * poly
+                acc += K[q, k] * poly[q]
             out[k] = y[k] + h * acc
     else:
         t2 = theta * theta
@@ -146,31 +221,39 @@ def _interpolate(theta, y, y_new, K, h, has_dense, dense, s, n, out):
 
 
 @njit(**INLINE_OPTIONS)
-def _supply_at(control, supply, pp, pc, x, zoh, u_hold):
-    """Supply rate ``nu^T y`` at state tuple ``x`` under the input actually applied."""
-    u = u_hold if zoh else control(pp, pc, x)
+def _supply_at(control, supply, pp, pc, x, zoh, u_hold, u):
+    """Supply rate ``nu^T y`` at state ``x`` under the input actually applied (``u``: scratch
+    for the live law's input; all :data:`ROW` pointers)."""
+    if zoh:
+        return supply(pp, pc, x, u_hold)
+    control(pp, pc, x, u)
     return supply(pp, pc, x, u)
 
 
 @njit(**JIT_OPTIONS)
-def _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V):
-    """Write state ``y``, its input and V at output row ``j``."""
+def _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, u, out_x, out_u, out_V):
+    """Write state ``y``, its input and V at output row ``j`` (``u_hold, u``: arrays, the held
+    input and scratch)."""
     for k in range(n):
         out_x[j, k] = y[k]
-    x = to_fixed_tuple(out_x[j], n)
-    u = u_hold if zoh else control(pp, pc, x)
-    for k in range(m):
-        out_u[j, k] = u[k]
-    out_V[j] = storage(pp, pc, x)
+    if zoh:
+        for k in range(m):
+            out_u[j, k] = u_hold[k]
+    else:
+        control(pp, pc, row(y, 0), row(u, 0))
+        for k in range(m):
+            out_u[j, k] = u[k]
+    out_V[j] = storage(pp, pc, row(y, 0))
 
 
 @njit(**JIT_OPTIONS)
-def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, pp_row, pc_row, x0, t_eval, t_final,
-                  method, settings, out_x, out_u, out_V, monitored, stop):
+def integrate_one(fns, n, m, pp_row, pc_row, x0, t_eval, t_final, method, settings, out_x, out_u, out_V, monitored,
+                  stop):
     """Integrate one run; fill its output rows; return (status, t_end, n_steps, n_rejected).
 
-    ``control, plant, storage, event, switch, supply`` are the system's generated functions
-    (:mod:`lasalle.sim.glue`); ``n, m, NP, NC`` (state, input and parameter lengths) must be literals;
+    ``fns``: the addresses of the system's ``rhs, control, storage, event, switch, supply`` (see
+    the module's notes); ``n, m`` the state and input lengths; ``pp_row, pc_row`` its parameter rows
+    (C-contiguous float64 arrays: the functions get pointers to them);
     ``method = (c, A, b, b_err, dense)``; ``settings = (adaptive, has_dense, error_order, dt,
     rtol, atol, first_step, max_step, max_steps, Ts, bound)``.
 
@@ -188,12 +271,9 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     """
     c, A, b, e, dense = method
     adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound = settings
-    literally(n)
-    literally(m)
-    literally(NP)
-    literally(NC)
-    pp = to_fixed_tuple(pp_row, NP)
-    pc = to_fixed_tuple(pc_row, NC)
+    rhs, control, storage, event, switch, supply = functions(fns)
+    pp = row(pp_row, 0)  # arguments: alive for the whole call
+    pc = row(pc_row, 0)
     s = b.shape[0]
     T = t_eval.shape[0]
     K = np.empty((s + 1, n))
@@ -202,22 +282,25 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     y_stage = np.empty(n)
     err = np.zeros(n)
     Wq = np.zeros(s)  # supply rate at the stages of the current step
+    Wpoly = np.empty(s + 1)  # scratch of _interpolate
+    u_hold = np.empty(m)
+    u = np.empty(m)  # scratch: the live law's input
     zoh = Ts > 0.0
+    z = 1 if zoh else 0
 
-    if event(pp, to_fixed_tuple(y, n)) < 0.0:
-        switch(pp, y)
-    u_hold = control(pp, pc, to_fixed_tuple(y, n))
+    has_event = fns[3] != 0
+    if has_event and event(pp, row(y, 0)) < 0.0:
+        switch(pp, row(y, 0))
+    control(pp, pc, row(y, 0), row(u_hold, 0))
     k_sample = 1
     next_sample = Ts if zoh else np.inf
-    f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
-    for k in range(n):
-        K[0, k] = f[k]
+    rhs(pp, pc, row(y, 0), row(u_hold, 0), z, row(K, 0))
 
     t = 0.0
     j = 0
     S_cum = 0.0
     tol_cum = 0.0
-    V0 = storage(pp, pc, to_fixed_tuple(y, n))
+    V0 = storage(pp, pc, row(y, 0))
     V_old = V0
     rise_max = -np.inf
     t_rise = np.nan
@@ -225,9 +308,9 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     margin_min = np.inf
     t_margin = np.nan
     if monitored is not None:
-        Wq[0] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+        Wq[0] = _supply_at(control, supply, pp, pc, row(y, 0), zoh, row(u_hold, 0), row(u, 0))
     while j < T and t_eval[j] <= 0.0:
-        _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, out_x, out_u, out_V)
+        _emit(control, storage, n, m, j, pp, pc, y, zoh, u_hold, u, out_x, out_u, out_V)
         if monitored is not None:
             monitored[0][j] = 0.0
         j += 1
@@ -236,7 +319,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
         if first_step > 0.0:
             h = first_step
         else:
-            h = _initial_step(control, plant, n, pp, pc, y, K[0], zoh, u_hold, rtol, atol, error_order,
+            h = _initial_step(rhs, n, pp, pc, y, K[0], z, row(u_hold, 0), rtol, atol, error_order,
                               min(t_final, next_sample))
     else:
         h = dt
@@ -263,8 +346,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             clipped = True
         t_new = t_bound if clipped else t + h_use
 
-        # Stages 1 .. s-1, then the solution y_new and its derivative (the FSAL stage s): one
-        # loop, so the closed-loop right-hand side is inlined at a single place.
+        # Stages 1 .. s-1, then the solution y_new and its derivative (the FSAL stage s).
         for i in range(1, s + 1):
             target = y_stage if i < s else y_new
             for k in range(n):
@@ -276,11 +358,9 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
                     for q in range(s):
                         acc += b[q] * K[q, k]
                 target[k] = y[k] + h_use * acc
-            f = _rhs(control, plant, pp, pc, to_fixed_tuple(target, n), zoh, u_hold)
-            for k in range(n):
-                K[i, k] = f[k]
+            rhs(pp, pc, row(target, 0), row(u_hold, 0), z, row(K, i * n))
             if monitored is not None and i < s:
-                Wq[i] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_stage, n), zoh, u_hold)
+                Wq[i] = _supply_at(control, supply, pp, pc, row(y_stage, 0), zoh, row(u_hold, 0), row(u, 0))
 
         if adaptive:
             acc2 = 0.0
@@ -319,12 +399,12 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
 
         # An event (g from >= 0 to < 0) inside the step: retake the step so that it ends at
         # the crossing, located by bisection on the step's interpolant; switch there.
-        if not event_step and event(pp, to_fixed_tuple(y_new, n)) < 0.0:
+        if has_event and not event_step and event(pp, row(y_new, 0)) < 0.0:
             lo_, hi_ = 0.0, 1.0
             for _ in range(60):
                 mid = 0.5 * (lo_ + hi_)
-                _interpolate(mid, y, y_new, K, h_use, has_dense, dense, s, n, y_stage)
-                if event(pp, to_fixed_tuple(y_stage, n)) < 0.0:
+                _interpolate(mid, y, y_new, K, h_use, has_dense, dense, s, n, y_stage, Wpoly)
+                if event(pp, row(y_stage, 0)) < 0.0:
                     hi_ = mid
                 else:
                     lo_ = mid
@@ -342,14 +422,14 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             for q in range(s):
                 S_step += b[q] * Wq[q]
             S_step *= h_use
-            W_end = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+            W_end = _supply_at(control, supply, pp, pc, row(y_new, 0), zoh, row(u_hold, 0), row(u, 0))
 
         # Outputs strictly inside the step: interpolate the step just taken.
         tol_t = 1e-9 * h_use
         while j < T and t_eval[j] < t_new - tol_t:
             theta = (t_eval[j] - t) / h_use
-            _interpolate(theta, y, y_new, K, h_use, has_dense, dense, s, n, y_stage)
-            _emit(control, storage, n, m, j, pp, pc, y_stage, zoh, u_hold, out_x, out_u, out_V)
+            _interpolate(theta, y, y_new, K, h_use, has_dense, dense, s, n, y_stage, Wpoly)
+            _emit(control, storage, n, m, j, pp, pc, y_stage, zoh, u_hold, u, out_x, out_u, out_V)
             if monitored is not None:  # cubic Hermite from S and its rate at the step's ends
                 t2 = theta * theta
                 t3 = t2 * theta
@@ -361,10 +441,10 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             if not adaptive:
                 for k in range(n):
                     err[k] = 0.5 * h_use * (K[s, k] - K[0, k])
-            V_new = storage(pp, pc, to_fixed_tuple(y_new, n))
+            V_new = storage(pp, pc, row(y_new, 0))
             for k in range(n):
                 y_stage[k] = y_new[k] + err[k]
-            tol_step = abs(storage(pp, pc, to_fixed_tuple(y_stage, n)) - V_new)
+            tol_step = abs(storage(pp, pc, row(y_stage, 0)) - V_new)
             tol_step += 8.0 * EPS * max(abs(V_new), abs(V_old))
             excess = (V_new - V_old) - tol_step
             if excess > 0.0:
@@ -390,23 +470,21 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
             V_old = V_new
         changed = event_step
         if event_step:
-            switch(pp, y_new)
+            switch(pp, row(y_new, 0))
             event_step = False
         hit_sample = zoh and clipped and t_bound == next_sample
         if hit_sample:
-            u_hold = control(pp, pc, to_fixed_tuple(y_new, n))
+            control(pp, pc, row(y_new, 0), row(u_hold, 0))
             k_sample += 1
             next_sample = k_sample * Ts
         while j < T and t_eval[j] <= t_new + tol_t:
-            _emit(control, storage, n, m, j, pp, pc, y_new, zoh, u_hold, out_x, out_u, out_V)
+            _emit(control, storage, n, m, j, pp, pc, y_new, zoh, u_hold, u, out_x, out_u, out_V)
             if monitored is not None:
                 monitored[0][j] = S_cum
             j += 1
 
         if changed or hit_sample:
-            f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
-            for k in range(n):
-                K[0, k] = f[k]
+            rhs(pp, pc, row(y_new, 0), row(u_hold, 0), z, row(K, 0))
         else:
             for k in range(n):
                 K[0, k] = K[s, k]
@@ -415,7 +493,7 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
         t = t_new
         n_steps += 1
         if monitored is not None:
-            Wq[0] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+            Wq[0] = _supply_at(control, supply, pp, pc, row(y, 0), zoh, row(u_hold, 0), row(u, 0))
 
         if adaptive:
             if en == 0.0:
@@ -447,30 +525,33 @@ def integrate_one(control, plant, storage, event, switch, supply, n, m, NP, NC, 
     return status, t, n_steps, n_rejected
 
 
-@njit(**JIT_OPTIONS)
-def _run_range(control, plant, storage, event, switch, supply, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
+@njit(**ENTRY_OPTIONS)
+def run_range(fns, n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
     """Integrate runs ``lo <= i < hi`` of the batch into ``outputs`` (and ``monitored``: None or
     ``(S (B, T), mon (B, 5))``).
 
-    ``outputs = (x, u, V, status, t_end, n_steps, n_rejected[, stop])``: with ``stop`` (see the
-    module's notes) the range ends early once ``stop[0]`` is non-zero; runs not started keep
-    their initial outputs."""
+    ``fns``: the addresses of the system's functions (see the module's notes); ``n, m, NP, NC``: the lengths of
+    its states, inputs and parameter rows.  ``outputs = (x, u, V, status, t_end, n_steps,
+    n_rejected[, stop])``: with ``stop`` (see the module's notes) the range ends early once
+    ``stop[0]`` is non-zero; runs not started keep their initial outputs."""
     out_x, out_u, out_V, status, t_end, n_steps, n_rejected = outputs[0], outputs[1], outputs[2], outputs[3], \
         outputs[4], outputs[5], outputs[6]
     stop = stop_flag(outputs)
+    pp = np.empty(NP)  # the run's rows, contiguous whatever the layout of PP and PC
+    pc = np.empty(NC)
     for i in range(lo, hi):
         if stop[0] != 0:
             break
+        for k in range(NP):
+            pp[k] = PP[i, k]
+        for k in range(NC):
+            pc[k] = PC[i, k]
         if monitored is None:
-            st, te, ns, nr = integrate_one(
-                control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
-                method, settings, out_x[i], out_u[i], out_V[i], None, stop,
-            )
+            st, te, ns, nr = integrate_one(fns, n, m, pp, pc, X0[i], t_eval, t_final, method, settings, out_x[i],
+                                           out_u[i], out_V[i], None, stop)
         else:
-            st, te, ns, nr = integrate_one(
-                control, plant, storage, event, switch, supply, n, m, NP, NC, PP[i], PC[i], X0[i], t_eval, t_final,
-                method, settings, out_x[i], out_u[i], out_V[i], (monitored[0][i], monitored[1][i]), stop,
-            )
+            st, te, ns, nr = integrate_one(fns, n, m, pp, pc, X0[i], t_eval, t_final, method, settings, out_x[i],
+                                           out_u[i], out_V[i], (monitored[0][i], monitored[1][i]), stop)
         status[i] = st
         t_end[i] = te
         n_steps[i] = ns

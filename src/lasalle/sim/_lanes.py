@@ -1,7 +1,8 @@
 """The lane-parallel batched integrator: ``W`` runs advance together, one per SIMD lane.
 
-:func:`_run_lanes` takes the arguments of :func:`lasalle.sim._kernel._run_range` plus ``W``
-(a literal, the lanes) and integrates runs ``lo <= i < hi`` with exactly the algorithm of
+:func:`run_lanes` takes the arguments of :func:`lasalle.sim._kernel.run_range` plus ``lanes``
+(a tuple of ``W`` zeros, whose type carries the lane count ``W``) and integrates runs
+``lo <= i < hi`` with exactly the algorithm of
 :func:`lasalle.sim._kernel.integrate_one`, per lane: each lane holds one run with its own
 ``t``, step size, accept/reject, dense output into its ``t_eval`` rows, status, events and
 switches, zero-order hold and monitor.  A lane whose run ends takes the next run of the
@@ -10,24 +11,30 @@ range at once, so that lanes do not idle while a long run finishes.
 One *attempt* (one step tried by every lane) is:
 
 1. per lane, scalar code: the step to try (clipped to ``t_final`` or the next sample);
-2. the **stage pass** (:func:`_stage_pass`), the only vectorised part: for every stage, the
-   stage states ``y + h sum_q a_iq k_q`` and then one loop ``for lane in range(W)`` that
-   reads the lane's state and parameters, evaluates the inlined closed-loop right-hand side
-   (and the supply rate when monitored) and stores the result.  Every access of that loop
-   is into one flat workspace at offsets that are compile-time constants (``n, m, NP, NC``
-   and ``W`` are literals), so LLVM sees that its iterations are independent and vectorises
-   it with no runtime alias check (a loop of ``W = 4`` iterations gets none);
+2. the **stage pass** (:func:`_stage_pass`), the only vectorised part, and the system's own
+   function (``fns[6]``, a C callback compiled by :mod:`lasalle.sim.glue` with ``n, m, NP,
+   NC`` and ``W`` as literals): for every stage, the stage states ``y + h sum_q a_iq k_q``
+   and then one loop ``for lane in range(W)`` that reads the lane's state and parameters,
+   evaluates the inlined closed-loop right-hand side (and the supply rate when monitored)
+   and stores the result.  Every access of that loop is into one flat workspace at offsets
+   that are compile-time constants, so LLVM sees that its iterations are independent and
+   vectorises it with no runtime alias check (a loop of ``W = 4`` iterations gets none);
 3. the error norms of all lanes, as vector instructions (scipy's RK45 norm, IEEE);
 4. per lane, scalar code: accept or reject, divergence, event location and switch (a lane
    that crosses retakes a shorter step while the others go on), dense output, monitor,
    sampling, the next step size, and refill, as in ``integrate_one``.
 
-The per-lane code, the error norms and the kernel's helpers (``_emit``, ``_initial_step``,
-``_rhs_call``) are compiled without fast-math flags, like the scalar path.  The stage pass of
-:func:`_run_lanes` is compiled with ``fastmath={"contract"}`` (fused multiply-adds; never
-``nnan``/``ninf``, which would defeat the divergence check), so it may round differently from
-the scalar path; :func:`_run_lanes_exact` compiles it without, and then equals the scalar path
-bit for bit (tests/test_lanes.py).  Either way a run's result does not depend on the lanes it
+Everything but the two passes is system-independent: :func:`run_lanes` is compiled once per
+machine and lane count and cached on disk; the system reaches it through ``fns``, the six
+functions of :mod:`lasalle.sim._kernel` (for the per-lane scalar work) and its two passes.
+
+The per-lane code, the error norms and the kernel's helpers (``_emit_x``, ``_initial_step``)
+are compiled without fast-math flags, like the scalar path.  The passes the glue compiles,
+:func:`_stage_pass` and :func:`_output_lanes`, carry ``fastmath={"contract"}`` (fused
+multiply-adds; never ``nnan``/``ninf``, which would defeat the divergence check), so they may
+round differently from the scalar path; :func:`_stage_pass_exact` and
+:func:`_output_lanes_exact` are compiled without, and with them the lane path equals the scalar
+path bit for bit (tests/test_lanes.py).  Either way a run's result does not depend on the lanes it
 shared: every lane executes the same instructions on its own data.  ``W`` should be the host's
 vector width (:func:`lasalle.vmath.lanes`) or a multiple of it, or 1.
 
@@ -39,14 +46,11 @@ A lane with no run left keeps computing the first run's initial state with a zer
 
 from __future__ import annotations
 
-import types as pytypes
-
 import numpy as np
 from llvmlite import ir
-from numba import literally, njit, types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic, overload
-from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from ._kernel import (
     DIVERGED,
@@ -56,21 +60,28 @@ from ._kernel import (
     MAX_STEPS,
     MIN_FACTOR,
     OK,
+    ROW,
     SAFETY,
     STEP_SIZE_TOO_SMALL,
     STOP_CHECK,
     _error_power,
     _initial_step,
     _interpolate,
-    _rhs_call,
     _supply_at,
+    function_at,
+    functions,
+    row,
     stop_flag,
 )
 
-#: Options of the lane kernel's own functions.  Not cached on their own: their signatures hold
-#: the glue's dispatcher types, which Numba's cache index cannot rebuild in another process;
-#: the entry point that calls them is cached whole (its library links their code in).
+#: Options of the lane kernel's helpers (compiled into the cached entry point).
 KERNEL_OPTIONS = {"error_model": "numpy", "nogil": True}
+#: ``stage(ws, size, s, OS, OWQ, OAT, OBT, zoh, monitored)``: :func:`_stage_pass` on the
+#: workspace ``ws`` of ``size`` entries (``zoh``, ``monitored``: 0 or 1).
+STAGE = types.void(ROW, *([types.intp] * 8))
+#: ``output(ws, zoh)``: :func:`_output_lanes` on a workspace laid out by :func:`_out_layout`.
+OUTPUT = types.void(ROW, types.intp)
+_stage_at, _output_at = function_at(STAGE), function_at(OUTPUT)
 #: Options of the vectorised stage pass: only ``contract`` (FMA); ``nnan``/``ninf`` would let
 #: LLVM fold away the checks that catch a diverging run.
 STAGE_OPTIONS = {**KERNEL_OPTIONS, "fastmath": {"contract"}}
@@ -107,34 +118,42 @@ def _st(typingctx, ary, idx, val):
     return sig, codegen
 
 
-def _compile(src: str, name: str):
-    namespace = {"_ld": _ld, "_st": _st}
-    exec(src, namespace)  # noqa: S102 - our own source of fixed length: no loop over a tuple at run time
-    return namespace[name]
+def _addresses(context, builder, aryty, ary, off, stride, count):
+    """The in-bounds addresses of ``ary[off + k stride]``, ``k < count``."""
+    data = context.make_array(aryty)(context, builder, ary).data
+    return [builder.gep(data, [builder.add(off, builder.mul(stride, ir.Constant(off.type, k)))], inbounds=True)
+            for k in range(count)]
 
 
-def _gather(buf, off, stride, count):
-    """``(buf[off], buf[off + stride], ..., buf[off + (count - 1) stride])``, ``count`` literal."""
-
-
-@overload(_gather, inline="always", prefer_literal=True)
-def _ol_gather(buf, off, stride, count):
+@intrinsic(prefer_literal=True)
+def _gather(typingctx, buf, off, stride, count):
+    """``(buf[off], buf[off + stride], ..., buf[off + (count - 1) stride])``, ``count`` literal
+    (in-bounds loads, as :func:`_ld`)."""
     if not isinstance(count, types.IntegerLiteral):
         return None
-    items = "".join(f"_ld(buf, off + {k} * stride), " for k in range(count.literal_value))
-    return _compile(f"def impl(buf, off, stride, count):\n    return ({items})\n", "impl")
+    tup = types.UniTuple(buf.dtype, count.literal_value)
+
+    def codegen(context, builder, sig, args):
+        ptrs = _addresses(context, builder, sig.args[0], args[0], args[1], args[2], count.literal_value)
+        return context.make_tuple(builder, tup, [builder.load(p) for p in ptrs])
+
+    return tup(buf, types.intp, types.intp, count), codegen
 
 
-def _scatter(buf, off, stride, values):
+@intrinsic
+def _scatter(typingctx, buf, off, stride, values):
     """``buf[off + k stride] = values[k]`` for every entry of the tuple ``values``."""
-
-
-@overload(_scatter, inline="always")
-def _ol_scatter(buf, off, stride, values):
     if not isinstance(values, types.BaseTuple):
         return None
-    body = "".join(f"    _st(buf, off + {k} * stride, values[{k}])\n" for k in range(len(values)))
-    return _compile(f"def impl(buf, off, stride, values):\n{body}    return None\n", "impl")
+
+    def codegen(context, builder, sig, args):
+        ptrs = _addresses(context, builder, sig.args[0], args[0], args[1], args[2], len(values))
+        for k, p in enumerate(ptrs):
+            v = builder.extract_value(args[3], k)
+            builder.store(context.cast(builder, v, values[k], sig.args[0].dtype), p)
+        return context.get_dummy_value()
+
+    return types.void(buf, types.intp, types.intp, values), codegen
 
 
 def _inlined(fn):
@@ -164,15 +183,25 @@ def _splat(builder, x, W):
     return v
 
 
+def _width(W):
+    """The lane count of ``W``: an integer literal, or a tuple of ``W`` entries (its type
+    carries the count, so that the system-independent kernel is compiled once per ``W``)."""
+    if isinstance(W, types.IntegerLiteral):
+        return W.literal_value
+    if isinstance(W, types.BaseTuple):
+        return len(W)
+    return None
+
+
 def _vector_ops(flags):
     """``(zero, axpy, stage_state)`` intrinsics whose multiplies and adds carry ``flags``."""
 
     @intrinsic
     def zero(typingctx, dst, od, W):
         """``dst[od + l] = 0.0`` for every lane ``l``."""
-        if not isinstance(W, types.IntegerLiteral):
+        w = _width(W)
+        if w is None:
             return None
-        w = W.literal_value
 
         def codegen(context, builder, sig, args):
             builder.store(ir.Constant(ir.VectorType(ir.DoubleType(), w), 0.0),
@@ -184,9 +213,9 @@ def _vector_ops(flags):
     @intrinsic
     def axpy(typingctx, dst, od, a, src, os, W):
         """``dst[od + l] = dst[od + l] + a * src[os + l]`` (``acc += a * k`` of integrate_one)."""
-        if not isinstance(W, types.IntegerLiteral):
+        w = _width(W)
+        if w is None:
             return None
-        w = W.literal_value
 
         def codegen(context, builder, sig, args):
             d = _vector(context, builder, sig.args[0], args[0], args[1], w)
@@ -200,9 +229,9 @@ def _vector_ops(flags):
     @intrinsic
     def stage_state(typingctx, buf, ox, oy, oh, oa, W):
         """``buf[ox + l] = buf[oy + l] + buf[oh + l] * buf[oa + l]`` (``y + h acc``)."""
-        if not isinstance(W, types.IntegerLiteral):
+        w = _width(W)
+        if w is None:
             return None
-        w = W.literal_value
 
         def codegen(context, builder, sig, args):
             ty = sig.args[0]
@@ -225,9 +254,9 @@ def _verror(typingctx, buf, oe, oh, oy, ox, atol, rtol, acc2, W):
     """Per lane ``l`` (IEEE): ``err = h acc`` into ``buf[oe + l]`` (``acc`` there on entry) and
     ``acc2[l] += r^2``, ``r = err / (atol + rtol max(|y|, |y_new|))``: scipy's RK45 norm as
     integrate_one computes it (``max(a, b)`` is Numba's ``select(b > a, b, a)``)."""
-    if not isinstance(W, types.IntegerLiteral):
+    w = _width(W)
+    if w is None:
         return None
-    w = W.literal_value
 
     def codegen(context, builder, sig, args):
         ty = sig.args[0]
@@ -338,75 +367,90 @@ overload(_stage_pass_exact, jit_options=STAGE_OPTIONS_EXACT, prefer_literal=True
 
 
 @_INLINE
-def _emit_x(n, m, j, y, zoh, u_hold, out_x, out_u):
-    """Write state ``y`` at output row ``j`` (and the held input, when sampled): ``u`` and
-    ``V`` at the output rows come after the run, from :func:`_output_pass`, ``W`` rows at a
-    time."""
+def _emit_x(n, m, j, y, zoh, LU, l, out_x, out_u):
+    """Write state ``y`` at output row ``j`` (and the held input ``LU[l]``, when sampled): ``u``
+    and ``V`` at the output rows come after the run, from :func:`_output_pass`, ``W`` rows at
+    a time."""
     for k in range(n):
         out_x[j, k] = y[k]
     if zoh:
         for k in range(m):
-            out_u[j, k] = u_hold[k]
+            out_u[j, k] = LU[l, k]
 
 
-def _output_pass(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
-    """``u = control(x)`` (unless sampled: then the kernel wrote the held input) and ``V =
-    storage(x)`` at every output row of runs ``lo <= i < hi`` whose state was written, ``W``
-    rows at a time in one vectorised loop (the rows of one run, then the next run's: each lane
-    gathers its own row's parameters).  A row never reached (NaN state) keeps its NaN."""
+@_INLINE
+def _out_layout(n, m, NP, NC, W):
+    """Offsets of the output pass's workspace, lane-strided like :func:`_layout`: ``X`` the
+    state, ``P``/``C`` the parameters, ``U`` the input, ``V`` the storage; and its size."""
+    OP = n * W
+    OC = OP + NP * W
+    OU = OC + NC * W
+    OV = OU + m * W
+    return 0, OP, OC, OU, OV, OV + W
 
 
-def _output_pass_exact(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
-    """:func:`_output_pass` compiled without ``contract``."""
+def _output_lanes(control, storage, n, m, NP, NC, W, WS, zoh):
+    """``u = control(x)`` (unless sampled) and ``V = storage(x)`` for the ``W`` rows in the
+    workspace ``WS`` (:func:`_out_layout`), in one vectorised loop: the system's output pass."""
 
 
-def _output_pass_factory(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
+def _output_lanes_exact(control, storage, n, m, NP, NC, W, WS, zoh):
+    """:func:`_output_lanes` compiled without ``contract``."""
+
+
+def _output_lanes_factory(control, storage, n, m, NP, NC, W, WS, zoh):
     if not all(isinstance(v, types.IntegerLiteral) for v in (n, m, NP, NC, W)):
         return None
     ctl, sto = _inlined(control), _inlined(storage)
 
-    def impl(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
-        T = out_x.shape[1]
-        R = (hi - lo) * T
-        OX = 0
-        OP = OX + n * W
-        OC = OP + NP * W
-        OU = OC + NC * W
-        OV = OU + m * W
-        WS = np.zeros(OV + W)
-        for r0 in range(0, R, W):
-            for l in range(W):
-                r = min(r0 + l, R - 1)
-                i = lo + r // T
-                j = r - (r // T) * T
-                for k in range(n):
-                    WS[OX + k * W + l] = out_x[i, j, k]
-                for k in range(NP):
-                    WS[OP + k * W + l] = PP[i, k]
-                for k in range(NC):
-                    WS[OC + k * W + l] = PC[i, k]
-            for lane in range(W):
-                x = _gather(WS, OX + lane, W, n)
-                pp = _gather(WS, OP + lane, W, NP)
-                pc = _gather(WS, OC + lane, W, NC)
-                if not zoh:
-                    _scatter(WS, OU + lane, W, ctl(pp, pc, x))
-                _st(WS, OV + lane, sto(pp, pc, x))
-            for l in range(min(W, R - r0)):
-                r = r0 + l
-                i = lo + r // T
-                j = r - (r // T) * T
-                if out_x[i, j, 0] == out_x[i, j, 0]:
-                    if not zoh:
-                        for k in range(m):
-                            out_u[i, j, k] = WS[OU + k * W + l]
-                    out_V[i, j] = WS[OV + l]
+    def impl(control, storage, n, m, NP, NC, W, WS, zoh):
+        OX, OP, OC, OU, OV, _ = _out_layout(n, m, NP, NC, W)
+        for lane in range(W):
+            x = _gather(WS, OX + lane, W, n)
+            pp = _gather(WS, OP + lane, W, NP)
+            pc = _gather(WS, OC + lane, W, NC)
+            if not zoh:
+                _scatter(WS, OU + lane, W, ctl(pp, pc, x))
+            _st(WS, OV + lane, sto(pp, pc, x))
 
     return impl
 
 
-overload(_output_pass, jit_options=STAGE_OPTIONS, prefer_literal=True)(_output_pass_factory)
-overload(_output_pass_exact, jit_options=STAGE_OPTIONS_EXACT, prefer_literal=True)(_output_pass_factory)
+overload(_output_lanes, jit_options=STAGE_OPTIONS, prefer_literal=True)(_output_lanes_factory)
+overload(_output_lanes_exact, jit_options=STAGE_OPTIONS_EXACT, prefer_literal=True)(_output_lanes_factory)
+
+
+@njit(**KERNEL_OPTIONS)
+def _output_pass(output, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh):
+    """``u = control(x)`` (unless sampled: then the kernel wrote the held input) and ``V =
+    storage(x)`` at every output row of runs ``lo <= i < hi`` whose state was written, ``W``
+    rows at a time by the system's ``output`` pass (the rows of one run, then the next run's:
+    each lane gathers its own row's parameters).  A row never reached (NaN state) keeps its NaN."""
+    T = out_x.shape[1]
+    R = (hi - lo) * T
+    OX, OP, OC, OU, OV, size = _out_layout(n, m, NP, NC, W)
+    WS = np.zeros(size)
+    for r0 in range(0, R, W):
+        for l in range(W):
+            r = min(r0 + l, R - 1)
+            i = lo + r // T
+            j = r - (r // T) * T
+            for k in range(n):
+                WS[OX + k * W + l] = out_x[i, j, k]
+            for k in range(NP):
+                WS[OP + k * W + l] = PP[i, k]
+            for k in range(NC):
+                WS[OC + k * W + l] = PC[i, k]
+        output(row(WS, 0), zoh)
+        for l in range(min(W, R - r0)):
+            r = r0 + l
+            i = lo + r // T
+            j = r - (r // T) * T
+            if out_x[i, j, 0] == out_x[i, j, 0]:
+                if zoh == 0:
+                    for k in range(m):
+                        out_u[i, j, k] = WS[OU + k * W + l]
+                out_V[i, j] = WS[OV + l]
 
 
 # --- per-lane bookkeeping ----------------------------------------------------------------------
@@ -439,15 +483,21 @@ def _finish(i, l, LF, LI, outputs, monitored):
         mon[i, 4] = LF[F_TMARGIN, l]
 
 
-def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
-           t_final, method, settings, outputs, monitored):
-    """:func:`_run_lanes` with the passes ``stage_pass`` and ``output_pass``, globals bound by
-    :func:`_kernel_with`."""
-    literally(n)
-    literally(m)
-    literally(NP)
-    literally(NC)
-    literally(W)
+@njit(cache=True, **KERNEL_OPTIONS)
+def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
+    """Integrate runs ``lo <= i < hi`` into ``outputs`` (and ``monitored``), ``W`` at a time.
+
+    The arguments of :func:`lasalle.sim._kernel.run_range`, with ``fns`` the addresses of
+    ``(rhs, control, storage, event, switch, supply, stage, output)`` (the six functions of
+    :mod:`lasalle.sim._kernel`, then the system's passes, :data:`STAGE` and :data:`OUTPUT`)
+    and ``lanes``, a tuple of ``W`` zeros (``W`` a multiple of the vector width, or 1, and the
+    ``W`` the passes were compiled for), after ``NC``.
+    """
+    rhs, control, storage, event, switch, supply = functions(fns)
+    stage = _stage_at(fns[6])
+    output = _output_at(fns[7])
+    has_event = fns[3] != 0
+    W = len(lanes)
     _, A, b, e, dense = method
     adaptive, has_dense, error_order, dt, rtol, atol, first_step, max_step, max_steps, Ts, bound = settings
     out_x, out_u, out_V = outputs[0], outputs[1], outputs[2]
@@ -455,6 +505,8 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
     s = b.shape[0]
     T = t_eval.shape[0]
     zoh = Ts > 0.0
+    z = 1 if zoh else 0
+    mon = 0 if monitored is None else 1
     OX, _, _, _, OY, OH, OE, OP, OC, OU, size = _layout(n, m, NP, NC, W)
     OS = size
     OWQ = OS + (s + 1) * n * W
@@ -476,7 +528,14 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
     y_stage = np.empty(n)
     err = np.zeros(n)
     Kl = np.empty((s + 1, n))
+    Wpoly = np.empty(s + 1)  # scratch of _interpolate
     f0 = np.empty(n)
+    u = np.empty(m)  # scratch: the live law's input
+    # Each lane's parameter rows and held input, contiguous: the system's functions get
+    # pointers to them (the workspace holds them lane-strided, for the stage pass).
+    LP = np.zeros((W, NP))
+    LC = np.zeros((W, NC))
+    LU = np.zeros((W, m))
     nxt = lo
     busy = 0
     for l in range(W):
@@ -488,31 +547,32 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
             while LI[I_BUSY, l] == 0 and nxt < hi and stop[0] == 0:
                 i = nxt
                 nxt += 1
-                pp = to_fixed_tuple(PP[i], NP)
-                pc = to_fixed_tuple(PC[i], NC)
+                for k in range(NP):
+                    LP[l, k] = PP[i, k]
+                    WS[OP + k * W + l] = PP[i, k]
+                for k in range(NC):
+                    LC[l, k] = PC[i, k]
+                    WS[OC + k * W + l] = PC[i, k]
+                pp = row(LP, l * NP)
+                pc = row(LC, l * NC)
                 for k in range(n):
                     y[k] = X0[i, k]
-                if event(pp, to_fixed_tuple(y, n)) < 0.0:
-                    switch(pp, y)
-                u_hold = control(pp, pc, to_fixed_tuple(y, n))
+                if has_event and event(pp, row(y, 0)) < 0.0:
+                    switch(pp, row(y, 0))
+                control(pp, pc, row(y, 0), row(LU, l * m))
                 next_sample = Ts if zoh else np.inf
-                f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+                rhs(pp, pc, row(y, 0), row(LU, l * m), z, row(f0, 0))
                 for k in range(n):
-                    f0[k] = f[k]
-                    K[k * W + l] = f[k]
+                    K[k * W + l] = f0[k]
                     WS[OY + k * W + l] = y[k]
-                for k in range(NP):
-                    WS[OP + k * W + l] = pp[k]
-                for k in range(NC):
-                    WS[OC + k * W + l] = pc[k]
                 for k in range(m):
-                    WS[OU + k * W + l] = u_hold[k]
-                V0 = storage(pp, pc, to_fixed_tuple(y, n))
+                    WS[OU + k * W + l] = LU[l, k]
+                V0 = storage(pp, pc, row(y, 0))
                 if monitored is not None:
-                    WQ[l] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y, n), zoh, u_hold)
+                    WQ[l] = _supply_at(control, supply, pp, pc, row(y, 0), zoh, row(LU, l * m), row(u, 0))
                 j = 0
                 while j < T and t_eval[j] <= 0.0:
-                    _emit_x(n, m, j, y, zoh, u_hold, out_x[i], out_u[i])
+                    _emit_x(n, m, j, y, zoh, LU, l, out_x[i], out_u[i])
                     if monitored is not None:
                         monitored[0][i, j] = 0.0
                     j += 1
@@ -520,7 +580,7 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
                     if first_step > 0.0:
                         h = first_step
                     else:
-                        h = _initial_step(control, plant, n, pp, pc, y, f0, zoh, u_hold, rtol, atol, error_order,
+                        h = _initial_step(rhs, n, pp, pc, y, f0, z, row(LU, l * m), rtol, atol, error_order,
                                           min(t_final, next_sample))
                 else:
                     h = dt
@@ -593,26 +653,25 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
             LI[I_CLIPPED, l] = clipped
             WS[OH + l] = h_use
 
-        stage_pass(control, plant, supply, n, m, NP, NC, W, s, OS, OWQ, OAT, OBT, WS, zoh, monitored)  # noqa: F821
+        stage(row(WS, 0), WS.size, s, OS, OWQ, OAT, OBT, z, mon)
 
         # --- the error norms of all lanes at once (IEEE, per lane integrate_one's operations) ---
         if adaptive:
-            _vzero(EN, 0, W)
+            _vzero(EN, 0, lanes)
             for k in range(n):
                 o = OE + k * W
-                _vzero(WS, o, W)
+                _vzero(WS, o, lanes)
                 for q in range(s + 1):
-                    _vaxpy(WS, o, e[q], K, (q * n + k) * W, W)
-                _verror(WS, o, OH, OY + k * W, OX + k * W, atol, rtol, EN, W)
+                    _vaxpy(WS, o, e[q], K, (q * n + k) * W, lanes)
+                _verror(WS, o, OH, OY + k * W, OX + k * W, atol, rtol, EN, lanes)
 
         # --- per lane: integrate_one's step logic after the stages ------------------------------
         for l in range(W):
             if LI[I_BUSY, l] == 0:
                 continue
             i = LI[I_RUN, l]
-            pp = _gather(WS, OP + l, W, NP)
-            pc = _gather(WS, OC + l, W, NC)
-            u_hold = _gather(WS, OU + l, W, m)
+            pp = row(LP, l * NP)
+            pc = row(LC, l * NC)
             t = LF[F_T, l]
             h = LF[F_H, l]
             h_use = LF[F_HUSE, l]
@@ -660,15 +719,15 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
                     t = t_new
                     done = True
                     retry = True
-            if not retry and not event_step and event(pp, to_fixed_tuple(y_new, n)) < 0.0:
+            if has_event and not retry and not event_step and event(pp, row(y_new, 0)) < 0.0:
                 # Retake this lane's step so that it ends at the crossing (bisection on the
                 # step's interpolant); the other lanes go on.
                 _lane_slopes(K, Kl, l, s, n, W)
                 lo_, hi_ = 0.0, 1.0
                 for _ in range(60):
                     mid = 0.5 * (lo_ + hi_)
-                    _interpolate(mid, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage)
-                    if event(pp, to_fixed_tuple(y_stage, n)) < 0.0:
+                    _interpolate(mid, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage, Wpoly)
+                    if event(pp, row(y_stage, 0)) < 0.0:
                         hi_ = mid
                     else:
                         lo_ = mid
@@ -695,8 +754,8 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
                     _lane_slopes(K, Kl, l, s, n, W)
                 while j < T and t_eval[j] < t_new - tol_t:
                     theta = (t_eval[j] - t) / h_use
-                    _interpolate(theta, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage)
-                    _emit_x(n, m, j, y_stage, zoh, u_hold, out_x[i], out_u[i])
+                    _interpolate(theta, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage, Wpoly)
+                    _emit_x(n, m, j, y_stage, zoh, LU, l, out_x[i], out_u[i])
                     if monitored is not None:
                         t2 = theta * theta
                         t3 = t2 * theta
@@ -709,10 +768,10 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
                         for k in range(n):
                             err[k] = 0.5 * h_use * (K[(s * n + k) * W + l] - K[k * W + l])
                     V_old = LF[F_VOLD, l]
-                    V_new = storage(pp, pc, to_fixed_tuple(y_new, n))
+                    V_new = storage(pp, pc, row(y_new, 0))
                     for k in range(n):
                         y_stage[k] = y_new[k] + err[k]
-                    tol_step = abs(storage(pp, pc, to_fixed_tuple(y_stage, n)) - V_new)
+                    tol_step = abs(storage(pp, pc, row(y_stage, 0)) - V_new)
                     tol_step += 8.0 * EPS * max(abs(V_new), abs(V_old))
                     excess = (V_new - V_old) - tol_step
                     if excess > 0.0:
@@ -738,27 +797,27 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
                     LF[F_VOLD, l] = V_new
                 changed = event_step
                 if event_step:
-                    switch(pp, y_new)
+                    switch(pp, row(y_new, 0))
                     event_step = False
                 next_sample = LF[F_NEXT, l]
                 hit_sample = zoh and clipped and min(t_final, next_sample) == next_sample
                 if hit_sample:
-                    u_hold = control(pp, pc, to_fixed_tuple(y_new, n))
+                    control(pp, pc, row(y_new, 0), row(LU, l * m))
                     for k in range(m):
-                        WS[OU + k * W + l] = u_hold[k]
+                        WS[OU + k * W + l] = LU[l, k]
                     LI[I_KSAMPLE, l] += 1
                     LF[F_NEXT, l] = LI[I_KSAMPLE, l] * Ts
                 while j < T and t_eval[j] <= t_new + tol_t:
-                    _emit_x(n, m, j, y_new, zoh, u_hold, out_x[i], out_u[i])
+                    _emit_x(n, m, j, y_new, zoh, LU, l, out_x[i], out_u[i])
                     if monitored is not None:
                         monitored[0][i, j] = S_cum
                     j += 1
                 LI[I_J, l] = j
 
                 if changed or hit_sample:
-                    f = _rhs_call(control, plant, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+                    rhs(pp, pc, row(y_new, 0), row(LU, l * m), z, row(f0, 0))
                     for k in range(n):
-                        K[k * W + l] = f[k]
+                        K[k * W + l] = f0[k]
                 else:
                     for k in range(n):
                         K[k * W + l] = K[(s * n + k) * W + l]
@@ -767,7 +826,7 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
                 t = t_new
                 n_steps += 1
                 if monitored is not None:
-                    WQ[l] = _supply_at(control, supply, pp, pc, to_fixed_tuple(y_new, n), zoh, u_hold)
+                    WQ[l] = _supply_at(control, supply, pp, pc, row(y_new, 0), zoh, row(LU, l * m), row(u, 0))
 
                 if adaptive:
                     if en == 0.0:
@@ -806,7 +865,7 @@ def _lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, 
                 LI[I_BUSY, l] = 0
                 busy -= 1
 
-    output_pass(control, storage, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, zoh)
+    _output_pass(output, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, z)
 
 
 @_INLINE
@@ -815,36 +874,3 @@ def _lane_slopes(K, Kl, l, s, n, W):
     for q in range(s + 1):
         for k in range(n):
             Kl[q, k] = K[(q * n + k) * W + l]
-
-
-def _kernel_with(stage_pass, output_pass):
-    """:func:`_lanes` compiled with its globals ``stage_pass`` and ``output_pass`` bound: one
-    copy per rounding, so that a kernel compiles only the passes it calls."""
-    fn = pytypes.FunctionType(_lanes.__code__, dict(_lanes.__globals__, stage_pass=stage_pass,
-                                                    output_pass=output_pass), "_lanes")
-    return njit(**KERNEL_OPTIONS)(fn)
-
-
-_lanes_fused = _kernel_with(_stage_pass, _output_pass)
-_lanes_ieee = _kernel_with(_stage_pass_exact, _output_pass_exact)
-
-
-@njit(**KERNEL_OPTIONS)
-def _run_lanes(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
-               t_final, method, settings, outputs, monitored):
-    """Integrate runs ``lo <= i < hi`` into ``outputs`` (and ``monitored``), ``W`` at a time.
-
-    The arguments of :func:`lasalle.sim._kernel._run_range`, with ``W`` (a literal: the lanes,
-    a multiple of the vector width, or 1) after ``NC``.  The stage pass uses fused
-    multiply-adds (``fastmath={"contract"}``).
-    """
-    _lanes_fused(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
-                 t_final, method, settings, outputs, monitored)
-
-
-@njit(**KERNEL_OPTIONS)
-def _run_lanes_exact(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
-                     t_final, method, settings, outputs, monitored):
-    """:func:`_run_lanes` without fused multiply-adds: bit-identical to ``_run_range``."""
-    _lanes_ieee(control, plant, storage, event, switch, supply, n, m, NP, NC, W, lo, hi, PP, PC, X0, t_eval,
-                t_final, method, settings, outputs, monitored)

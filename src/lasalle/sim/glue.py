@@ -1,25 +1,31 @@
-"""Glue generated from a declaration: the six functions the compiled kernel calls, and its entry.
+"""Glue generated from a declaration: the functions the compiled kernels call, and their entries.
 
+The kernels (:func:`lasalle.sim._kernel.run_range`, :func:`lasalle.sim._lanes.run_lanes`) do
+not depend on the system: they are compiled once per machine and cached, and reach a system
+through first-class functions of fixed signatures on pointer rows (:mod:`lasalle.sim._kernel`).
 For a (plant class, controller class) pair, :func:`glue_for` writes a small Python module that
-routes numbers between the kernel's tuples and the declared formulas:
+makes those functions from the declared formulas:
 
 * ``plant(pp, x, u) -> dx``, ``control(pp, pc, x) -> u``, ``storage(pp, pc, x) -> V``,
   ``event(pp, x) -> g``, ``switch(pp, x_array)`` (in place), ``supply(pp, pc, x, u) -> s``
-  (NaN where the design makes no passivity claim), each rebuilding the formulas' named
-  parameters (``p.m``, ``c.Kp[0][1]``) from the flat parameter tuple, all inlined;
-* ``run(lo, hi, PP, PC, X0, ...)``, the scalar entry point: the generic stepper of
-  :mod:`lasalle.sim._kernel` with the tuple lengths as literals, its formulas compiled with
-  ``np`` bound to :mod:`lasalle._npscalar` (NumPy: libm's transcendentals);
-* ``run_lanes(...)``, the lane entry point: :mod:`lasalle.sim._lanes` with ``W =``
-  :func:`lasalle.vmath.lanes` runs a step, its own copies of the six functions (``vplant`` ...)
-  compiled with ``np`` bound to :mod:`lasalle.vmath`, so that the stage pass vectorises.
+  (NaN where the design makes no passivity claim) on tuples, each rebuilding the formulas'
+  named parameters (``p.m``, ``c.Kp[0][1]``) from the flat parameter tuple, all inlined;
+* ``abi_rhs``, ``abi_control`` ... (:func:`abi_source`): the same in the kernels' signatures,
+  unpacking the rows into tuples of the literal lengths ``SHAPE = (n, m, NP, NC)``, the
+  scalar path's family (``SCALAR``), with ``np`` bound to :mod:`lasalle._npscalar` (NumPy:
+  libm's transcendentals);
+* ``vabi_rhs`` ... and the lane passes ``vabi_stage``, ``vabi_output`` (``LANE``): the lane
+  path's family, on copies of the tuple functions (``vplant`` ...) compiled with ``np`` bound
+  to :mod:`lasalle.vmath`, at ``W =`` :func:`lasalle.vmath.lanes` lanes, so that the stage
+  pass vectorises.
 
-Each entry compiles on its first call only.
+A family is compiled (as C callbacks) on the first call of its entry, ``Glue.run`` or
+``Glue.run_lanes``, only.
 
 No physics is written here and no system is named: every pair gets the same treatment.
 
 Caching.  Numba caches compiled code per source file and checks only that file's time stamp,
-but the entry point inlines formulas from other files.  The module's file name therefore holds
+but the system's functions inline formulas from other files.  The module's file name therefore holds
 a key hashed from everything its machine code is made from: lasalle's compiled sources, the
 generated text, every source file the formulas (and the formulas they call) are written in,
 and the code objects themselves.  An edited user file gives a new key, so stale machine code
@@ -50,6 +56,8 @@ from .. import _npscalar, vmath
 from .._formula import jit, source_digest, source_files
 from ..declare.base import Controller, Plant, render
 from ..errors import DeclarationError, IncompatibleSystemError
+from . import _kernel as _K
+from . import _lanes as _L
 
 #: Glue modules older than this, of a pair whose key changed, are removed [s].
 PRUNE_AGE_S = 86400.0
@@ -63,17 +71,18 @@ class Glue:
 
     Attributes
     ----------
-    run : numba dispatcher
+    run : callable
         ``run(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored)``:
-        the scalar path (one run at a time; formulas on NumPy/libm).
-    run_lanes : numba dispatcher
+        the scalar path (one run at a time; formulas on NumPy/libm).  Releases the GIL.
+    run_lanes : callable
         The same arguments: the lane path (:mod:`lasalle.sim._lanes`, ``lanes`` runs at a
         time; formulas on :mod:`lasalle.vmath`).
     lanes : int
         The lanes of ``run_lanes`` (:func:`lasalle.vmath.lanes` when generated).
     module : module
         The generated module (``control``, ``plant``, ``storage``, ``event``, ``switch``,
-        ``supply``, and the lane path's ``vcontrol``, ``vplant`` ...).
+        ``supply``, and the lane path's ``vcontrol``, ``vplant`` ...; the families ``SCALAR``
+        and ``LANE`` of the kernels' functions, uncompiled).
     n, m, NP, NC : int
         States, inputs, and the lengths of the plant's and controller's parameter rows.
     has_supply : bool
@@ -169,7 +178,9 @@ def _glue_for(plant_cls: type, controller_cls: type) -> Glue:
             sys.modules.pop(name, None)
             raise
     n, m, NP, NC = shapes
-    return Glue(run=module.run, run_lanes=module.run_lanes, lanes=module.LANES, module=module, n=n, m=m, NP=NP, NC=NC,
+    run, run_lanes = _entries(_family(module, "SCALAR", KERNEL_ROLES), _family(module, "LANE", LANE_ROLES), shapes,
+                              module.LANES)
+    return Glue(run=run, run_lanes=run_lanes, lanes=module.LANES, module=module, n=n, m=m, NP=NP, NC=NC,
                 has_supply=formulas.get("supply") is not None, path=path)
 
 
@@ -226,7 +237,7 @@ def _source(plant_cls: type, controller_cls: type, pf: dict[str, Any], cf: dict[
         return name
 
     lines = [
-        "from numba import njit",
+        "from numba import njit, carray as _carray",
         "import numpy as np",
         "import sys",
         "from lasalle.sim import _kernel as _K",
@@ -281,26 +292,158 @@ def _source(plant_cls: type, controller_cls: type, pf: dict[str, Any], cf: dict[
             define(f"{pre}supply", "pp, pc, x, u", ["    return np.nan"])
     NPk, NCk = max(NP, 1), max(NC, 1)
     W = vmath.lanes()
-    shape = f"{n}, {m}, {NPk}, {NCk}"
-    args = "lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored"
-    # the functions are passed as attributes of this module (a global dispatcher passed as a
-    # value would be lowered as a run-time address, which Numba refuses to cache)
-    lines += [
-        "",
-        "_S = sys.modules[__name__]",
-        f"LANES = {W}",
-        "",
-        "@njit(cache=True, error_model='numpy', nogil=True)",
-        f"def run({args}):",
-        "    _K._run_range(_S.control, _S.plant, _S.storage, _S.event, _S.switch, _S.supply, "
-        f"{shape}, {args})",
-        "",
-        "@njit(cache=True, error_model='numpy', nogil=True)",
-        f"def run_lanes({args}):",
-        "    _L._run_lanes(_S.vcontrol, _S.vplant, _S.vstorage, _S.vevent, _S.vswitch, _S.vsupply, "
-        f"{shape}, {W}, {args})",
-        "",
-    ]
+    shape = (n, m, NPk, NCk)
+    # The system's functions for the kernels (plain functions here, compiled as C callbacks
+    # on first use by compile_family: a family that is never run is never compiled).
+    lines += ["", "_S = sys.modules[__name__]", f"SHAPE = {shape}", f"LANES = {W}"]
+    def have(role: str) -> bool:  # a plant without events leaves event and switch out
+        return pf.get("event") is not None or role not in ("event", "switch")
+
+    lines += abi_source("", shape, W, {k: f"{k}_inline" for k in ROLES if have(k)}, {})
+    lines += abi_source("v", shape, W, {k: f"v{k}_inline" for k in ROLES if have(k)},
+                        {k: f"_S.v{k}" for k in ("control", "plant", "storage", "supply")})
+    lines += ["", "SCALAR = {" + ", ".join(f"{k!r}: abi_{k}" for k in KERNEL_ROLES if have(k)) + "}",
+              "LANE = {" + ", ".join(f"{k!r}: vabi_{k}" for k in LANE_ROLES if have(k)) + "}", ""]
     for cls, gname in classes.items():
         injected[gname] = cls
-    return "\n".join(lines), injected, (n, m, NPk, NCk)
+    return "\n".join(lines), injected, shape
+
+
+#: The formulas' roles, as the tuple-level functions of the generated module name them.
+ROLES = ("plant", "control", "storage", "event", "switch", "supply")
+#: The functions of :func:`lasalle.sim._kernel.run_range`, in its order (``fns``).
+KERNEL_ROLES = tuple(_K.SIGNATURES)
+#: The functions of :func:`lasalle.sim._lanes.run_lanes`: the same, then the two passes.
+LANE_ROLES = KERNEL_ROLES + ("stage", "output")
+_SIGNATURES = {**_K.SIGNATURES, "stage": _L.STAGE, "output": _L.OUTPUT}
+#: Options of the system's compiled functions.
+CFUNC_OPTIONS: dict[str, Any] = {"error_model": "numpy", "nogil": True}
+
+
+def abi_source(pre: str, shape: tuple[int, int, int, int], W: int, calls: dict[str, str], values: dict[str, str],
+               *, exact: bool = False) -> list[str]:
+    """Source lines of a system's functions in the kernels' signatures (:mod:`lasalle.sim._kernel`).
+
+    Each unpacks its pointer rows into tuples of the literal lengths ``shape = (n, m, NP,
+    NC)`` and calls the tuple-level functions named in ``calls`` (role -> name:
+    ``plant(pp, x, u) -> dx``, ``control(pp, pc, x) -> u``, ``storage``, ``supply``, and
+    ``event`` and ``switch(pp, x_inout)`` if the plant has events), defined as
+    ``{pre}abi_{role}``.  With ``values``
+    (role -> expression of the dispatcher for control, plant, storage, supply: a module
+    attribute, which Numba can cache where a global dispatcher value it cannot) it also
+    defines the lane passes ``{pre}abi_stage`` and ``{pre}abi_output`` at ``W`` lanes, with
+    ``fastmath={"contract"}`` unless ``exact``.
+    """
+    n, m, NP, NC = shape
+
+    def tup(name: str, k: int) -> str:
+        return "(" + ", ".join(f"{name}[{i}]" for i in range(k)) + ("," if k == 1 else "") + ")"
+
+    P, C, X = tup("pp", NP), tup("pc", NC), tup("x", n)
+    c = calls
+    out = [
+        "", f"def {pre}abi_rhs(pp, pc, x, u, zoh, f):", f"    P = {P}", f"    X = {X}", "    if zoh != 0:",
+        f"        r = {c['plant']}(P, X, {tup('u', m)})", "    else:",
+        f"        r = {c['plant']}(P, X, {c['control']}(P, {C}, X))",
+        *(f"    f[{k}] = r[{k}]" for k in range(n)),
+        "", f"def {pre}abi_control(pp, pc, x, u):", f"    r = {c['control']}({P}, {C}, {X})",
+        *(f"    u[{k}] = r[{k}]" for k in range(m)),
+        "", f"def {pre}abi_storage(pp, pc, x):", f"    return {c['storage']}({P}, {C}, {X})",
+        "", f"def {pre}abi_supply(pp, pc, x, u):", f"    return {c['supply']}({P}, {C}, {X}, {tup('u', m)})",
+    ]
+    if "event" in c:
+        out += ["", f"def {pre}abi_event(pp, x):", f"    return {c['event']}({P}, {X})",
+                "", f"def {pre}abi_switch(pp, x):", f"    {c['switch']}({P}, x)"]
+    if values:
+        v = values
+        suffix = "_exact" if exact else ""
+        head = f"{n}, {m}, {NP}, {NC}, {W}"
+        size = (n + NP + NC + m + 1) * W
+        stage = f"_L._stage_pass{suffix}({v['control']}, {v['plant']}, {v['supply']}, {head}, s, OS, OWQ, OAT, OBT, WS"
+        out += [
+            "", f"def {pre}abi_stage(ws, size, s, OS, OWQ, OAT, OBT, zoh, monitored):", "    WS = _carray(ws, size)",
+            "    if monitored != 0:", f"        {stage}, zoh != 0, True)",
+            "    else:", f"        {stage}, zoh != 0, None)",
+            "", f"def {pre}abi_output(ws, zoh):", f"    WS = _carray(ws, {size})",
+            f"    _L._output_lanes{suffix}({v['control']}, {v['storage']}, {head}, WS, zoh != 0)",
+        ]
+    return out
+
+
+def compile_family(functions: dict[str, Any], roles: tuple[str, ...], *, cache: bool
+                   ) -> tuple[tuple[Any, ...], tuple[int, ...]]:
+    """``functions[role]`` for each role, compiled as a C callback of the kernels' signature
+    (cached on disk with ``cache``: then each must be defined at the top level of a file), and
+    the callbacks' addresses (valid while the callbacks live).  A role missing from
+    ``functions`` (``event`` and ``switch`` of a plant without events) gets None and the
+    address 0."""
+    from numba import cfunc
+
+    compiled = tuple(None if functions.get(r) is None else cfunc(_SIGNATURES[r], cache=cache, **CFUNC_OPTIONS)(
+        functions[r]) for r in roles)
+    return compiled, tuple(0 if f is None else f.address for f in compiled)
+
+
+def closed_loop(functions: dict[str, Any], shape: tuple[int, int, int, int], W: int, *,
+                exact: bool = False) -> tuple[Any, Any, Any]:
+    """The entry points ``(run, run_lanes, compiled)`` of a system given by its tuple-level functions.
+
+    ``functions``: role -> Numba dispatcher (``plant(pp, x, u)``, ``control(pp, pc, x)``,
+    ``storage``, ``event``, ``switch(pp, x_inout)``, ``supply``) on tuples of the lengths
+    ``shape = (n, m, NP, NC)``; the lane path runs ``W`` lanes, its passes without fused
+    multiply-adds if ``exact`` (then it equals the scalar path bit for bit).  ``compiled()``
+    gives the C callbacks (in :data:`LANE_ROLES` order).  Compiled on first use, in this process
+    only (no disk cache): for tests and experiments; :func:`glue_for` is the way a declared
+    system is compiled.
+    """
+    from numba import carray
+
+    S = types.ModuleType("lasalle_closed_loop")
+    for k, f in functions.items():
+        setattr(S, k, f)
+    namespace: dict[str, Any] = {"_S": S, "_L": _L, "_carray": carray, **functions}
+    text = "\n".join(abi_source("", shape, W, {k: k for k in ROLES}, {k: f"_S.{k}" for k in ROLES}, exact=exact))
+    exec(compile(text, "<lasalle closed loop>", "exec"), namespace)  # noqa: S102 - our own generated source
+    done: list[tuple[Any, ...]] = []
+
+    def compiled() -> tuple[Any, ...]:
+        with _lock:
+            if not done:
+                done.append(compile_family({k: namespace[f"abi_{k}"] for k in LANE_ROLES}, LANE_ROLES, cache=False))
+        return done[0]
+
+    scalar = len(KERNEL_ROLES)
+    return (*_entries(lambda: tuple(f[:scalar] for f in compiled()), compiled, shape, W), lambda: compiled()[0])
+
+
+def _entries(scalar: Any, lane: Any, shape: tuple[int, int, int, int], W: int) -> tuple[Any, Any]:
+    """``(run, run_lanes)``: the kernels on the functions that ``scalar()`` and ``lane()``
+    return, as ``(C callbacks, their addresses)`` (each called on every run: memoise there)."""
+    n, m, NP, NC = shape
+    token = (0,) * W
+
+    def run(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
+        _K.run_range(scalar()[1], n, m, NP, NC, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+                     monitored)
+
+    def run_lanes(lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs, monitored):
+        _L.run_lanes(lane()[1], n, m, NP, NC, token, lo, hi, PP, PC, X0, t_eval, t_final, method, settings, outputs,
+                     monitored)
+
+    return run, run_lanes
+
+
+def _family(module: types.ModuleType, name: str, roles: tuple[str, ...]) -> Any:
+    """A memoised loader of the module's function family ``name`` (``SCALAR`` or ``LANE``),
+    compiled (or loaded from Numba's cache) on its first call, by one thread."""
+    done: list[tuple[Any, ...]] = []
+    lock = threading.Lock()
+
+    def load() -> tuple[Any, ...]:
+        if not done:
+            with lock:
+                if not done:
+                    done.append(compile_family(getattr(module, name), roles, cache=True))
+        return done[0]
+
+    return load
