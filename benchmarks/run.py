@@ -13,8 +13,10 @@ of 10-s two-link closed-loop runs at rtol 1e-6 (atol 1e-9, outputs every 1 s) fo
   interleaved with the current kernel in rounds: the ratio must stay >= 0.97 (issue 10),
 
 their ratios, the agreement of the final states, and the time to a first result in a fresh
-process with a cold and with a warm Numba cache.  Targets (issue 2): >= 12 000 runs/s, >= 200x
-the solve_ivp loop, first result < 3 s warm and < 10 s cold.
+process (one run on the scalar path, 64 on the lane path): for a new system with the
+system-independent kernels cached, for the machine's first system (kernels compiled too), and
+warm.  Targets (issues 2, 10, 12): >= 12 000 runs/s, >= 200x the solve_ivp loop, first result
+< 3 s warm and < 10 s for a new system.
 
 The lane-parallel kernel (issue 12), all interleaved in rounds, best of each:
 
@@ -27,8 +29,8 @@ The lane-parallel kernel (issue 12), all interleaved in rounds, best of each:
 * the rigid body in MRP with shadow switches and the scalar arm: lane vs scalar path vs the
   previous release, and the two-link on simulate's default 1001-point output grid;
 * one run (the page's and the report's single runs): latency of the default path against the
-  previous release;
-* the first result of a lane batch (64 runs) in a fresh process, cold and warm.
+  previous release (which ran a single run in the calling thread, deaf to Ctrl-C; this release
+  runs it on one worker thread).
 """
 
 from __future__ import annotations
@@ -123,8 +125,10 @@ def bench_python_control(x0: np.ndarray) -> float | None:
 
 
 _FIRST_RESULT = (
-    "import time; t0 = time.perf_counter(); import lasalle as L; "
-    "L.simulate(L.TwoLinkArm(), L.PassivityArm(), [[1.0, 2.0, 0.0, 0.0]], 10.0); "
+    "import sys, time; t0 = time.perf_counter(); import numpy as np; import lasalle as L; "
+    "P, C, x = {'two-link': (L.TwoLinkArm, L.PassivityArm, [1.0, 2.0, 0.0, 0.0]), "
+    "'scalar-arm': (L.ScalarArm, L.BacksteppingScalarArm, [1.0, 0.0, 0.0])}[sys.argv[1]]; "
+    "L.simulate(P(), C(), np.tile([x], (int(sys.argv[2]), 1)), 10.0); "
     "print(time.perf_counter() - t0)"
 )
 
@@ -154,16 +158,19 @@ def against_previous(x0: np.ndarray, rounds: int = 5) -> tuple[float, float, flo
     return len(x0) / best[0], len(x0) / best[1], float(np.abs(finals[0] - finals[1]).max())
 
 
-def first_result_times() -> tuple[float, float]:
-    """Seconds to a first result in a fresh process: cold cache, then warm."""
+def first_result_times(runs: int) -> tuple[float, float, float]:
+    """Seconds to a first result of ``runs`` runs (1: the scalar path; 64: the lane path) in a
+    fresh process, all in one new cache: the scalar arm on an empty cache (the machine's first
+    system: the system-independent kernels are compiled too), then the two-link arm (a new
+    system, the kernels cached), then the two-link arm again (warm)."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache, LASALLE_CACHE_DIR=cache)
         times = []
-        for _ in range(2):
-            out = subprocess.run([sys.executable, "-c", _FIRST_RESULT], env=env, capture_output=True, text=True,
-                                 check=True)
+        for system in ("scalar-arm", "two-link", "two-link"):
+            out = subprocess.run([sys.executable, "-c", _FIRST_RESULT, system, str(runs)], env=env,
+                                 capture_output=True, text=True, check=True)
             times.append(float(out.stdout.strip().splitlines()[-1]))
-    return times[0], times[1]
+    return times[0], times[1], times[2]
 
 
 def _best_of(variants: dict, rounds: int) -> tuple[dict[str, float], dict]:
@@ -299,25 +306,6 @@ def single_run_latency(rounds: int = 30) -> None:
           + (f"; ratio {med['this release'] / med['previous release']:.2f} (target <= 1)" if len(med) == 2 else ""))
 
 
-_FIRST_LANES = (
-    "import time; t0 = time.perf_counter(); import numpy as np; import lasalle as L; "
-    "L.simulate(L.TwoLinkArm(), L.PassivityArm(), np.tile([[1.0, 2.0, 0.0, 0.0]], (64, 1)), 10.0, lanes=True); "
-    "print(time.perf_counter() - t0)"
-)
-
-
-def first_lane_result_times() -> tuple[float, float]:
-    """Seconds to a first lane-path result (64 runs) in a fresh process: cold caches, then warm."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache, LASALLE_CACHE_DIR=cache)
-        times = []
-        for _ in range(2):
-            out = subprocess.run([sys.executable, "-c", _FIRST_LANES], env=env, capture_output=True, text=True,
-                                 check=True)
-            times.append(float(out.stdout.strip().splitlines()[-1]))
-    return times[0], times[1]
-
-
 def machine_reference() -> float:
     """Nanoseconds per iteration of a compiled libm ``cos`` loop: this machine's speed right now.
 
@@ -352,8 +340,11 @@ def main() -> None:
     print(f"two-link arm, {T_FINAL:g} s per run, Dopri5 rtol {RTOL:g} atol {ATOL:g}, {os.cpu_count()} cores")
     print(f"machine reference: a compiled cos loop takes {machine_reference():.2f} ns per iteration "
           "(4.5 ns when this 2-core machine was at its fastest)")
-    cold, warm = first_result_times()
-    print(f"first result in a fresh process: cold cache {cold:.1f} s (target < 10), warm {warm:.2f} s (target < 3)")
+    for runs, path in ((1, "scalar path, 1 run"), (64, "lane path, 64 runs")):
+        first, new, warm = first_result_times(runs)
+        print(f"first result in a fresh process ({path}): a new system {new:.1f} s (target < 10; the kernels "
+              f"cached), the machine's first system {first:.1f} s (kernels compiled too), warm {warm:.2f} s "
+              "(target < 3)")
     rate, finals = bench_lasalle(x0)
     nb = min(args.baseline_runs, args.runs)
     rate_ivp, finals_ivp = bench_solve_ivp(x0[:nb])
@@ -376,9 +367,6 @@ def main() -> None:
     lanes_two_link(x0)
     lanes_other_systems(max(64, args.runs // 5))
     single_run_latency()
-    cold, warm = first_lane_result_times()
-    print(f"first lane-path result (64 runs) in a fresh process: cold caches {cold:.1f} s, warm {warm:.2f} s "
-          "(targets: cold < 10 s, warm < 3 s)")
 
 
 if __name__ == "__main__":

@@ -236,7 +236,7 @@ def test_ctrl_c_stops_simulate_within_a_second(runs, solver, t_final):
         pytest.skip("Python raises KeyboardInterrupt in the main thread only")
     x0 = np.tile([1.0, 0.0, 0.0], (runs, 1))
     plant, ctrl = L.ScalarArm(), L.BacksteppingScalarArm(law=L.BacksteppingLaw.LYAPUNOV)
-    simulate(plant, ctrl, x0[:1], 0.01, solver=Euler(dt=1e-3))  # compiled before the clock starts
+    simulate(plant, ctrl, x0, 0.01, solver=Euler(dt=1e-3))  # the same path (lanes for 16 runs) compiled before the clock starts
     cancel = threading.Event()
     sent = _interrupt_main_after(0.5, cancel)
     t0 = time.perf_counter()

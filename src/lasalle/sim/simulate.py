@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from typing import Any
 
@@ -233,10 +234,9 @@ def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64
     """
     threads = threads or os.cpu_count() or 1
     if B < 2 * threads or threads == 1:
-        edges, workers = np.array([0, B]), 1
-    else:
-        n_chunks = max(threads, min(8 * threads, B // min_chunk))
-        edges, workers = np.linspace(0, B, n_chunks + 1).astype(int), threads
+        return _in_one_thread(work, B, stop)
+    n_chunks = max(threads, min(8 * threads, B // min_chunk))
+    edges, workers = np.linspace(0, B, n_chunks + 1).astype(int), threads
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="lasalle-simulate")
     futures: list[Any] = []
     try:
@@ -255,6 +255,32 @@ def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64
         pool.shutdown(wait=True)
         raise
     pool.shutdown(wait=True)
+
+
+def _in_one_thread(work, B: int, stop: NDArray[np.int64] | None) -> None:
+    """:func:`_in_threads` for one chunk: ``work(0, B)`` on one plain thread, waited for in
+    steps of :data:`POLL_S` (a thread pool costs twice a thread's start, which is most of the
+    time of a short single run)."""
+    errors: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            work(0, B)
+        except BaseException as e:  # handed to the calling thread below
+            errors.append(e)
+
+    worker = threading.Thread(target=target, name="lasalle-simulate", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            worker.join(POLL_S)
+    except BaseException:
+        if stop is not None:
+            stop[0] = 1
+        worker.join()
+        raise
+    if errors:
+        raise errors[0]
 
 
 #: Runs per chunk of a lane-path batch, per lane: a chunk's lanes idle while its last runs end, so
