@@ -93,7 +93,8 @@ def throughput(runs: int, chunk_runs: int, points: int, rounds: int) -> None:
     """The three variants on the same runs, interleaved in ``rounds`` rounds (the order rotating),
     so that a change of the machine's load hits all three alike."""
     t_eval = np.linspace(0.0, T_FINAL, points)
-    L.simulate(L.TwoLinkArm(), L.PassivityArm(), np.zeros((2, 4)) + 0.1, 1.0, solver=SOLVER)  # compile/load
+    for b in (2, 64):  # compile/load both paths (64 runs take the lane path)
+        L.simulate(L.TwoLinkArm(), L.PassivityArm(), np.zeros((b, 4)) + 0.1, 1.0, solver=SOLVER)
     per = runs // rounds
     times = np.zeros((rounds, 3))
     for r in range(rounds):
