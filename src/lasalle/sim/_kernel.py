@@ -221,6 +221,24 @@ def _interpolate(theta, y, y_new, K, h, has_dense, dense, s, n, out, poly):
 
 
 @njit(**INLINE_OPTIONS)
+def _crossing(event, pp, y, y_new, K, h, has_dense, dense, s, n, out, poly):
+    """The fraction of the step just taken (``y`` to ``y_new`` over ``h``) at which ``event``
+    first becomes ``< 0``: bisection on the step's interpolant (:func:`_interpolate`, into the
+    scratch ``out``) to 1e-15 of the step, the upper end returned (the event has fired there)."""
+    lo_, hi_ = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo_ + hi_)
+        _interpolate(mid, y, y_new, K, h, has_dense, dense, s, n, out, poly)
+        if event(pp, row(out, 0)) < 0.0:
+            hi_ = mid
+        else:
+            lo_ = mid
+        if hi_ - lo_ <= 1e-15:
+            break
+    return hi_
+
+
+@njit(**INLINE_OPTIONS)
 def _supply_at(control, supply, pp, pc, x, zoh, u_hold, u):
     """Supply rate ``nu^T y`` at state ``x`` under the input actually applied (``u``: scratch
     for the live law's input; all :data:`ROW` pointers)."""
@@ -400,18 +418,8 @@ def integrate_one(fns, n, m, pp_row, pc_row, x0, t_eval, t_final, method, settin
         # An event (g from >= 0 to < 0) inside the step: retake the step so that it ends at
         # the crossing, located by bisection on the step's interpolant; switch there.
         if has_event and not event_step and event(pp, row(y_new, 0)) < 0.0:
-            lo_, hi_ = 0.0, 1.0
-            for _ in range(60):
-                mid = 0.5 * (lo_ + hi_)
-                _interpolate(mid, y, y_new, K, h_use, has_dense, dense, s, n, y_stage, Wpoly)
-                if event(pp, row(y_stage, 0)) < 0.0:
-                    hi_ = mid
-                else:
-                    lo_ = mid
-                if hi_ - lo_ <= 1e-15:
-                    break
             h_resume = h
-            h = hi_ * h_use
+            h = _crossing(event, pp, y, y_new, K, h_use, has_dense, dense, s, n, y_stage, Wpoly) * h_use
             event_step = True
             n_rejected += 1
             continue

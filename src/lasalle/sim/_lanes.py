@@ -64,6 +64,7 @@ from ._kernel import (
     SAFETY,
     STEP_SIZE_TOO_SMALL,
     STOP_CHECK,
+    _crossing,
     _error_power,
     _initial_step,
     _interpolate,
@@ -723,18 +724,8 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
                 # Retake this lane's step so that it ends at the crossing (bisection on the
                 # step's interpolant); the other lanes go on.
                 _lane_slopes(K, Kl, l, s, n, W)
-                lo_, hi_ = 0.0, 1.0
-                for _ in range(60):
-                    mid = 0.5 * (lo_ + hi_)
-                    _interpolate(mid, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage, Wpoly)
-                    if event(pp, row(y_stage, 0)) < 0.0:
-                        hi_ = mid
-                    else:
-                        lo_ = mid
-                    if hi_ - lo_ <= 1e-15:
-                        break
                 LF[F_HRES, l] = h
-                h = hi_ * h_use
+                h = _crossing(event, pp, y, y_new, Kl, h_use, has_dense, dense, s, n, y_stage, Wpoly) * h_use
                 event_step = True
                 n_rejected += 1
                 retry = True

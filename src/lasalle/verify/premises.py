@@ -243,16 +243,8 @@ def _split_V(E: sp.Expr, hv: tuple[sp.Symbol, ...], num: Mapping[sp.Symbol, Any]
         out.texts.append(f"the term {show(t)} is not shown >= 0")
         return out
     if quad:
-        used = sorted({k for ij in quad for k in ij})
+        used, P = _gram(quad)
         n = len(used)
-        P = sp.zeros(n, n)
-        for (i, j), c in quad.items():
-            a, b = used.index(i), used.index(j)
-            if a == b:
-                P[a, a] += c
-            else:
-                P[a, b] += c / 2
-                P[b, a] += c / 2
         v = "(" + ", ".join(show(hv[k]) for k in used) + ")"
         reasons = []
         minors = []
@@ -1051,6 +1043,21 @@ def _zero_alternatives(t: sp.Expr, variables: Sequence[sp.Symbol]) -> list[list[
     return uniq
 
 
+def _gram(coefficients: dict[tuple[int, int], sp.Expr]) -> tuple[list[int], sp.Matrix]:
+    """``(used, P)``: the symmetric ``P`` with ``sum c_ij v_i v_j = v^T P v`` over the variables
+    ``used`` (sorted) that the monomials ``(i, j) -> c_ij`` name, each cross term split in half."""
+    used = sorted({k for ij in coefficients for k in ij})
+    P = sp.zeros(len(used), len(used))
+    for (i, j), c in coefficients.items():
+        a, b = used.index(i), used.index(j)
+        if a == b:
+            P[a, a] += c
+        else:
+            P[a, b] += c / 2
+            P[b, a] += c / 2
+    return used, P
+
+
 def _quadratic_zero(t: sp.Expr, variables: Sequence[sp.Symbol]) -> list[list[sp.Expr]] | None:
     """Zero set of ``t = +-(v^T P v)``: ``v = 0`` for ``P`` definite, ``P v = 0`` for a constant
     semidefinite ``P``; None if ``t`` is not such a form."""
@@ -1061,16 +1068,8 @@ def _quadratic_zero(t: sp.Expr, variables: Sequence[sp.Symbol]) -> list[list[sp.
         if len(idx) != 2:
             return None
         mons[(idx[0], idx[1])] = mons.get((idx[0], idx[1]), sp.Integer(0)) + other
-    used = sorted({k for ij in mons for k in ij})
+    used, P = _gram(mons)
     n = len(used)
-    P = sp.zeros(n, n)
-    for (i, j), c in mons.items():
-        a, b = used.index(i), used.index(j)
-        if a == b:
-            P[a, a] += c
-        else:
-            P[a, b] += c / 2
-            P[b, a] += c / 2
     v = sp.Matrix([vs[k] for k in used])
     for Q in (P, -P):
         if all(_sign_pos(sp.expand(Q[:k, :k].det()), {})[0] for k in range(1, n + 1)):
