@@ -214,7 +214,7 @@ def test_default_path_and_argument():
 
 def test_generated_stage_loop_is_vectorised():
     """The lane stage pass of a declared system's generated glue holds packed-double FMAs and
-    multiplies on 256-bit registers (a refactor that scalarises the stage loop fails here), and
+    multiplies on 256- or 512-bit registers (a refactor that scalarises the stage loop fails here), and
     the lane kernel on that freshly compiled family gives simulate's lane result."""
     features = llvm.get_host_cpu_features()
     if not (features.get("avx2", False) and features.get("fma", False)):
@@ -234,8 +234,9 @@ def test_generated_stage_loop_is_vectorised():
                      method, settings, outputs, None)
     np.testing.assert_array_equal(outputs[0], tr.x)
     asm = compiled[LANE_ROLES.index("stage")]._library.get_asm_str()
-    packed_fma = len(re.findall(r"\bvfn?m(?:add|sub)\d+pd\s+[^\n]*%ymm", asm))
-    packed_mul = len(re.findall(r"\bvmulpd\s+[^\n]*%ymm", asm))
+    # 256-bit (AVX2, W = 4) or 512-bit (AVX-512, W = 8: LLVM uses zmm and no ymm on znver4)
+    packed_fma = len(re.findall(r"\bvfn?m(?:add|sub)\d+pd\s+[^\n]*%[yz]mm", asm))
+    packed_mul = len(re.findall(r"\bvmulpd\s+[^\n]*%[yz]mm", asm))
     assert packed_fma > 50 and packed_mul > 20, (packed_fma, packed_mul)
 
 

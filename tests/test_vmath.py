@@ -496,11 +496,34 @@ def test_predicates_and_where():
 FALLBACKS = ["arcsin", "arccos", "arcsinh", "arccosh", "arctanh", "exp2", "log2", "log10", "cbrt"]
 
 
+#: The C library's name of each fallback (what Numba's ``np.<name>`` on a scalar calls).
+LIBM = {"arcsin": "asin", "arccos": "acos", "arcsinh": "asinh", "arccosh": "acosh", "arctanh": "atanh",
+        "exp2": "exp2", "log2": "log2", "log10": "log10", "cbrt": "cbrt"}
+
+
+def _libm(name: str):
+    import ctypes
+    import ctypes.util
+
+    f = getattr(ctypes.CDLL(ctypes.util.find_library("m")), LIBM[name])
+    f.restype, f.argtypes = ctypes.c_double, [ctypes.c_double]
+    return np.vectorize(f, otypes=[np.float64])
+
+
 @pytest.mark.parametrize("name", FALLBACKS)
 def test_fallbacks_are_numpys(name):
+    """The fallbacks are NumPy's functions as Numba compiles them: the C library's, bit for bit.
+    NumPy's own ufuncs on arrays may take SIMD code instead (with AVX-512, its SVML-derived
+    arcsin, arcsinh, arctanh, cbrt ... on Zen 4 here): those agree within 4 ulps, the bound
+    NumPy states for them (measured here: 1 ulp at most)."""
     x = np.array(SPECIALS + [0.3, -0.7, 1.0, 1.5, 10.0, 1e10])
     with np.errstate(all="ignore"):
-        assert _same(apply(name, x), getattr(np, name)(x)).all()
+        got = apply(name, x)
+        assert _same(got, _libm(name)(x)).all()
+        want = getattr(np, name)(x)
+    finite = np.isfinite(want)
+    assert _same(got[~finite], want[~finite]).all()
+    assert (np.abs(got[finite] - want[finite]) <= 4 * np.spacing(np.abs(want[finite]))).all()
 
 
 def test_binary_fallbacks_are_numpys():
@@ -577,9 +600,11 @@ def loop_body(dispatcher) -> str:
     return asm[start:end]
 
 
-#: A packed arithmetic instruction on 256-bit registers (``fabs`` is an ``vandps`` on doubles).
+#: A packed arithmetic instruction on 256- or 512-bit registers (``fabs`` is an ``vandps`` on
+#: doubles).  With AVX-512 (W = 8; Zen 4 here, znver4) LLVM uses zmm registers and no ymm at all.
 PACKED = re.compile(
-    r"\bv(?:fn?m(?:add|sub)\d+|mul|add|sub|div|sqrt|round|blendv|cmp\w*|and|andn|or|xor|max|min)p[sd]\s[^\n]*%ymm"
+    r"\bv(?:fn?m(?:add|sub)\d+|mul|add|sub|div|sqrt|round|blendv|cmp\w*|and|andn|or|xor|max|min|rndscale)p[sd]\s"
+    r"[^\n]*%[yz]mm"
 )
 VECTORISED = ["sin", "cos", "tan", "exp", "expm1", "log", "log1p", "tanh", "sinh", "cosh", "arctan", "sqrt",
               "fabs", "sign", "floor", "rint"]
@@ -598,8 +623,8 @@ def test_lane_loop_vectorises():
     out = np.empty_like(a)
     lanes(a, a, out)
     body = loop_body(lanes)
-    assert re.search(r"vfn?m(add|sub)\d+pd\s[^\n]*%ymm", body), "no packed FMA on ymm registers"
-    assert re.search(r"vmulpd\s[^\n]*%ymm", body), "no packed multiply on ymm registers"
+    assert re.search(r"vfn?m(add|sub)\d+pd\s[^\n]*%[yz]mm", body), "no packed FMA on ymm/zmm registers"
+    assert re.search(r"vmulpd\s[^\n]*%[yz]mm", body), "no packed multiply on ymm/zmm registers"
     assert not re.search(r"\bcall", body), "a call is left in the loop: " + str(re.findall(r"call\w*\s+\S+", body))
     assert not re.search(r"\$(sin|tanh|exp|cos)\b", body)
     np.testing.assert_allclose(out, np.sin(a) * np.tanh(a), rtol=4e-16, atol=0)
@@ -611,7 +636,7 @@ def test_function_vectorises(name):
     x = np.linspace(0.1, 3.0, 64)
     apply(name, x)
     body = loop_body(loop1(name, frozenset({"contract"})))
-    assert PACKED.search(body), f"{name}: no packed-double ymm instruction"
+    assert PACKED.search(body), f"{name}: no packed-double ymm/zmm instruction"
     assert not re.search(r"\bcall", body), f"{name}: a call is left in the loop"
 
 
