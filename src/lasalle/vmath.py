@@ -470,10 +470,13 @@ def tanh(x):
     x = float(x)
     a = _abs(x)
     z = x * x
-    small = x + x * z * ((_TP2 + z * (_TP1 + z * _TP0)) / (_TQ3 + z * (_TQ2 + z * (_TQ1 + z))))
     ac = _sel(a > 22.0, 22.0, a)  # tanh rounds to 1 above 19.06; NaN passes
-    large = 1.0 - 2.0 / (_exp_scaled(2.0 * ac, 0) + 1.0)
-    t = _sel(a < 0.625, small, _copysign(large, x))
+    # One division for both forms (a vector lane computes both): P/Q below 0.625, 2/(e^2a + 1)
+    # above; each quotient is the one the form would compute alone, so rounding is unchanged.
+    lo = a < 0.625
+    d = (_sel(lo, _TP2 + z * (_TP1 + z * _TP0), 2.0)
+         / _sel(lo, _TQ3 + z * (_TQ2 + z * (_TQ1 + z)), _exp_scaled(2.0 * ac, 0) + 1.0))
+    t = _sel(lo, x + x * z * d, _copysign(1.0 - d, x))
     return _sel(a < 2.0**-28, x, t)
 
 
