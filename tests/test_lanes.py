@@ -340,6 +340,24 @@ def test_two_link_equals_scalar(monitor):
     assert np.ptp(ref["n_steps"]) > 20  # runs of very different lengths shared lanes
 
 
+@pytest.mark.parametrize("width", [1, 4, 8])
+def test_two_link_final_states_only_equals_scalar(width):
+    """Outputs only at t_final (the benchmark's workload): nearly every attempt is a common one,
+    taken by the vector step logic (_lanes._try_steps, _common_steps), which must equal the
+    scalar logic at every lane count a host may use (8 with AVX-512, 4 with AVX2, 1)."""
+    PP, PC, X0 = arm_batch(53, seed=7, spread_gains=True)
+    te = np.array([5.0])
+    method, settings = method_settings()
+    exact = exact_arm
+    if width != W:
+        _, exact, _ = closed_loop(dict(control=arm_control, plant=arm_plant, storage=arm_storage, event=no_event,
+                                       switch=no_switch, supply=arm_supply), (4, 2, 9, 7), width, exact=True)
+    ref = run(scalar_arm, PP, PC, X0, te, 5.0, method, settings)
+    got = run(exact, PP, PC, X0, te, 5.0, method, settings)
+    assert_bit_identical(ref, got)
+    assert ref["n_rejected"].sum() > 50  # rejections went through the vector logic too
+
+
 @pytest.mark.parametrize("monitor", [False, True], ids=["plain", "monitored"])
 def test_two_link_sampled_rk4_equals_scalar(monitor):
     """Fixed-step RK4 under zero-order hold, Ts not a multiple of dt; and adaptive with hold."""

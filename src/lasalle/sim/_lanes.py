@@ -10,7 +10,8 @@ range at once, so that lanes do not idle while a long run finishes.
 
 One *attempt* (one step tried by every lane) is:
 
-1. per lane, scalar code: the step to try (clipped to ``t_final`` or the next sample);
+1. the step each lane tries (clipped to ``t_final`` or the next sample), as vector code
+   (:func:`_try_steps`);
 2. the **stage pass** (:func:`_stage_pass`), the only vectorised part, and the system's own
    function (``fns[6]``, a C callback compiled by :mod:`lasalle.sim.glue` with ``n, m, NP,
    NC`` and ``W`` as literals): for every stage, the stage states ``y + h sum_q a_iq k_q``
@@ -19,10 +20,17 @@ One *attempt* (one step tried by every lane) is:
    and stores the result.  Every access of that loop is into one flat workspace at offsets
    that are compile-time constants, so LLVM sees that its iterations are independent and
    vectorises it with no runtime alias check (a loop of ``W = 4`` iterations gets none);
-3. the error norms of all lanes, as vector instructions (scipy's RK45 norm, IEEE);
-4. per lane, scalar code: accept or reject, divergence, event location and switch (a lane
-   that crosses retakes a shorter step while the others go on), dense output, monitor,
-   sampling, the next step size, and refill, as in ``integrate_one``.
+3. the error norms of all lanes and their step-size powers, as vector instructions (scipy's
+   RK45 norm, IEEE);
+4. the *common* attempts of all lanes at once, as vector code (:func:`_common_steps`): a
+   rejected step, or an accepted one with no output time, event, clip, divergence, end or
+   monitor in it, which is nearly every attempt of a long run;
+5. per lane, scalar code, for the others: accept or reject, divergence, event location and
+   switch (a lane that crosses retakes a shorter step while the others go on), dense output,
+   monitor, sampling, the next step size, and refill, as in ``integrate_one``.
+
+Steps 1, 3 and 4 are the scalar logic operation for operation (the same IEEE operations on
+the same operands, no fast-math flags), so the lanes still take the scalar path's steps.
 
 Everything but the two passes is system-independent: :func:`run_lanes` is compiled once per
 machine and lane count and cached on disk; the system reaches it through ``fns``, the six
@@ -40,8 +48,8 @@ vector width (:func:`lasalle.vmath.lanes`) or a multiple of it, or 1.
 
 A lane with no run left keeps computing the first run's initial state with a zero step
 (finite, harmless numbers) and is masked out of all bookkeeping.  The ``stop`` flag of
-``outputs`` (see :mod:`lasalle.sim._kernel`) is read before a run starts and every
-``STOP_CHECK`` attempts of a lane.
+``outputs`` (see :mod:`lasalle.sim._kernel`) is read before a run starts and on every
+attempt; a set flag ends each lane's run at its next multiple of ``STOP_CHECK`` attempts.
 """
 
 from __future__ import annotations
@@ -456,12 +464,230 @@ def _output_pass(output, n, m, NP, NC, W, lo, hi, PP, PC, out_x, out_u, out_V, z
 
 # --- per-lane bookkeeping ----------------------------------------------------------------------
 # Float state of lane l at LF[field, l], integer state at LI[field, l].
+# F_TOUT: the lane's next output time t_eval[j] (inf past the last); I_DONE: 1 where
+# _common_steps took the lane's attempt (its scalar step logic is skipped).
 (F_T, F_H, F_HUSE, F_TNEW, F_HRES, F_EN, F_NEXT, F_SCUM, F_TOLCUM, F_V0, F_VOLD, F_RISE, F_TRISE, F_MARGIN,
- F_TMARGIN) = range(15)
-N_F = 15
+ F_TMARGIN, F_TOUT) = range(16)
+N_F = 16
 (I_RUN, I_STATUS, I_STEPS, I_REJ, I_J, I_KSAMPLE, I_NRISE, I_CLIPPED, I_REJLAST, I_EVSTEP, I_BUSY,
- I_ATTEMPTS) = range(12)
-N_I = 12
+ I_ATTEMPTS, I_DONE) = range(13)
+N_I = 13
+
+
+@_INLINE
+def _norms_and_powers(EN, n, error_order):
+    """Per lane ``l < W`` (``EN`` holds ``2 W``): ``EN[l]`` becomes the error norm
+    ``sqrt(EN[l] / n)`` and ``EN[W + l]`` its step-size power
+    (:func:`~lasalle.sim._kernel._error_power`), the operations of ``integrate_one``.
+
+    ``W`` is read from ``EN``'s length, a runtime value, on purpose: a loop of a constant 4 or
+    8 iterations is unrolled before LLVM's loop vectoriser sees it and stays scalar (measured:
+    3.5x slower), while this one is vectorised (packed zmm code with AVX-512)."""
+    W = EN.shape[0] // 2
+    for l in range(W):
+        en = np.sqrt(_ld(EN, l) / n)
+        _st(EN, l, en)
+        _st(EN, W + l, _error_power(en, error_order))
+
+
+def _vec_ptr(context, builder, aryty, ary, off, W, elem):
+    """Pointer to ``<W x elem>`` at ``ary.flat[off]``."""
+    a = context.make_array(aryty)(context, builder, ary)
+    p = builder.gep(a.data, [off], inbounds=True)
+    return builder.bitcast(p, ir.PointerType(ir.VectorType(elem, W)))
+
+
+@intrinsic
+def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max_step, max_steps, t_final,
+                  accept_ok, W):
+    """The step logic of every lane whose attempt is a common one, as ``W``-wide vector code.
+
+    Common: the lane is busy and either its step is rejected (error norm above 1 or NaN) with a
+    new step that is neither too small nor past ``max_steps``, or accepted (``accept_ok``: no
+    events) with a finite state within ``bound``, not clipped, not the retake of an event step,
+    no output time within it, before ``t_final`` and under ``max_steps``.  For those lanes it
+    does exactly what the scalar logic of :func:`run_lanes` does (the same IEEE operations and
+    comparisons, Numba's ``max(a, b) = b > a ? b : a``, ``min(a, b) = b < a ? b : a``): ``t``,
+    ``h``, the error norm, the counters, ``rejected_last``/``event_step``, and on acceptance
+    ``Y = y_new`` and the FSAL slope ``K0 = Ks``; it sets ``LI[I_DONE, l]`` to 1 there and 0
+    elsewhere.  ``EN``: the norms and powers of :func:`_norms_and_powers`.  The workspace
+    offsets ``OX, OY, OH`` (:func:`_layout`), ``OK0``/``OKS`` (slopes 0 and ``s``) are lane-strided.
+    """
+    w = _width(W)
+    if w is None:
+        return None
+
+    def codegen(context, builder, sig, args):
+        (ws, ox, oy, oh, ok0, oks, nn, lf, li, en_a, bound_, max_step_, max_steps_, t_final_, accept_ok_,
+         _) = args
+        ty_ws, ty_lf, ty_li, ty_en = sig.args[0], sig.args[7], sig.args[8], sig.args[9]
+        f64, i64 = ir.DoubleType(), ir.IntType(64)
+        vf, vi = ir.VectorType(f64, w), ir.VectorType(i64, w)
+        i1v = ir.VectorType(ir.IntType(1), w)
+
+        def cf(x):
+            return _splat(builder, ir.Constant(f64, x), w)
+
+        def ci(x):
+            return ir.Constant(vi, [ir.Constant(i64, x)] * w)
+
+        def off(x):
+            return ir.Constant(i64, x)
+
+        def fptr(aryty, ary, o):
+            return _vec_ptr(context, builder, aryty, ary, o, w, f64)
+
+        def iptr(o):
+            return _vec_ptr(context, builder, ty_li, li, o, w, i64)
+
+        def ld(p):
+            return builder.load(p, align=8)
+
+        def st(v, p):
+            builder.store(v, p, align=8)
+
+        def sel(c, a, b):
+            return builder.select(c, a, b)
+
+        fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vf, [vf]), f"llvm.fabs.v{w}f64")
+        W_ = off(w)
+        lf_at = {f: fptr(ty_lf, lf, off(f * w)) for f in (F_T, F_H, F_HUSE, F_TNEW, F_EN, F_TOUT)}
+        li_at = {f: iptr(off(f * w)) for f in (I_STEPS, I_REJ, I_CLIPPED, I_REJLAST, I_EVSTEP, I_BUSY, I_DONE)}
+        en = ld(fptr(ty_en, en_a, off(0)))
+        pw = ld(fptr(ty_en, en_a, W_))
+        h_use = ld(fptr(ty_ws, ws, oh))
+        t, h_old, t_new, t_out = (ld(lf_at[f]) for f in (F_T, F_H, F_TNEW, F_TOUT))
+        n_steps, n_rej, clipped, rej_last, ev_step, busy = (
+            ld(li_at[f]) for f in (I_STEPS, I_REJ, I_CLIPPED, I_REJLAST, I_EVSTEP, I_BUSY))
+        zero_i = ci(0)
+        one_i = ci(1)
+        is_busy = builder.icmp_signed("!=", busy, zero_i)
+        max_steps_v = ir.Constant(vi, ir.Undefined)
+        for lane in range(w):
+            max_steps_v = builder.insert_element(max_steps_v, max_steps_, ir.Constant(ir.IntType(32), lane))
+
+        # rejected: not (en <= 1.0)
+        rejected = builder.fcmp_unordered(">", en, cf(1.0))
+        finite = builder.fcmp_ordered("<", builder.call(fabs, [en]), cf(np.inf))
+        sp = builder.fmul(cf(SAFETY), pw)
+        f_rej = sel(finite, sel(builder.fcmp_ordered(">", sp, cf(MIN_FACTOR)), sp, cf(MIN_FACTOR)), cf(MIN_FACTOR))
+        h_rej = builder.fmul(h_use, f_rej)
+        at = builder.call(fabs, [t])
+        big_t = sel(builder.fcmp_ordered(">", cf(1e-3), at), cf(1e-3), at)
+        too_small = builder.fcmp_ordered("<", h_rej, builder.fmul(cf(10.0 * EPS), big_t))
+        rej_total = builder.add(n_steps, builder.add(n_rej, one_i))
+        ok_rej = builder.and_(rejected, builder.not_(too_small))
+        ok_rej = builder.and_(ok_rej, builder.icmp_signed("<", rej_total, max_steps_v))
+
+        # accepted: every |y_new| <= bound, then the scalar path's factor
+        within = ir.Constant(i1v, [1] * w)
+        bound_v = _splat(builder, bound_, w)
+        within_p = cgutils.alloca_once_value(builder, within)
+        with cgutils.for_range(builder, nn) as loop:
+            o = builder.add(ox, builder.mul(loop.index, W_))
+            yk = ld(fptr(ty_ws, ws, o))
+            okk = builder.fcmp_ordered("<=", builder.call(fabs, [yk]), bound_v)
+            builder.store(builder.and_(builder.load(within_p), okk), within_p)
+        within = builder.load(within_p)
+        sp_a = sel(builder.fcmp_ordered("<", sp, cf(MAX_FACTOR)), sp, cf(MAX_FACTOR))
+        f_acc = sel(builder.fcmp_ordered("==", en, cf(0.0)), cf(MAX_FACTOR), sp_a)
+        f_acc = sel(builder.icmp_signed("!=", rej_last, zero_i),
+                    sel(builder.fcmp_ordered("<", f_acc, cf(1.0)), f_acc, cf(1.0)), f_acc)
+        h_prop = builder.fmul(h_use, f_acc)
+        max_step_v = _splat(builder, max_step_, w)
+        h_acc = sel(builder.fcmp_ordered("<", max_step_v, h_prop), max_step_v, h_prop)
+        tol_t = builder.fmul(cf(1e-9), h_use)
+        ok_acc = builder.and_(builder.not_(rejected), within)
+        ok_acc = builder.and_(ok_acc, builder.icmp_signed("==", clipped, zero_i))
+        ok_acc = builder.and_(ok_acc, builder.icmp_signed("==", ev_step, zero_i))
+        ok_acc = builder.and_(ok_acc, builder.fcmp_ordered(">", t_out, builder.fadd(t_new, tol_t)))
+        ok_acc = builder.and_(ok_acc, builder.fcmp_ordered("<", t_new, _splat(builder, t_final_, w)))
+        acc_total = builder.add(builder.add(n_steps, one_i), n_rej)
+        ok_acc = builder.and_(ok_acc, builder.icmp_signed("<", acc_total, max_steps_v))
+        accept_all = builder.icmp_signed("!=", accept_ok_, ir.Constant(i64, 0))
+        ok_acc = builder.and_(ok_acc, _splat_i1(builder, accept_all, w))
+        ok_rej = builder.and_(ok_rej, is_busy)
+        ok_acc = builder.and_(ok_acc, is_busy)
+        common = builder.or_(ok_rej, ok_acc)
+
+        st(sel(ok_rej, h_rej, sel(ok_acc, h_acc, h_old)), lf_at[F_H])
+        st(sel(ok_acc, t_new, t), lf_at[F_T])
+        st(sel(common, en, ld(lf_at[F_EN])), lf_at[F_EN])
+        st(builder.add(n_steps, builder.zext(ok_acc, vi)), li_at[I_STEPS])
+        st(builder.add(n_rej, builder.zext(ok_rej, vi)), li_at[I_REJ])
+        st(sel(ok_rej, one_i, sel(ok_acc, zero_i, rej_last)), li_at[I_REJLAST])
+        st(sel(ok_rej, zero_i, ev_step), li_at[I_EVSTEP])
+        st(builder.zext(common, vi), li_at[I_DONE])
+        with cgutils.for_range(builder, nn) as loop:
+            kw = builder.mul(loop.index, W_)
+            py = fptr(ty_ws, ws, builder.add(oy, kw))
+            st(sel(ok_acc, ld(fptr(ty_ws, ws, builder.add(ox, kw))), ld(py)), py)
+            pk = fptr(ty_ws, ws, builder.add(ok0, kw))
+            st(sel(ok_acc, ld(fptr(ty_ws, ws, builder.add(oks, kw))), ld(pk)), pk)
+        return context.get_dummy_value()
+
+    sig = types.void(WS, types.intp, types.intp, types.intp, types.intp, types.intp, types.intp, LF, LI, EN,
+                     types.float64, types.float64, types.int64, types.float64, types.int64, W)
+    return sig, codegen
+
+
+@intrinsic
+def _try_steps(typingctx, WS, OH, LF, LI, t_final, W):
+    """The step every busy lane tries, as ``W``-wide vector code (the scalar logic of
+    :func:`run_lanes`, operation for operation): ``attempts += 1``; ``h_use = h``, or the rest
+    ``t_bound - t`` when ``t + h (1 + 1e-9) >= t_bound = min(t_final, next_sample)`` (clipped);
+    ``t_new``; into ``LF``, ``LI`` and the workspace's step sizes ``WS[OH + l]``.  Idle lanes
+    keep every field."""
+    w = _width(W)
+    if w is None:
+        return None
+
+    def codegen(context, builder, sig, args):
+        ws, oh, lf, li, t_final_, _ = args
+        ty_ws, ty_lf, ty_li = sig.args[0], sig.args[2], sig.args[3]
+        f64, i64 = ir.DoubleType(), ir.IntType(64)
+        vi = ir.VectorType(i64, w)
+
+        def fptr(aryty, ary, o):
+            return _vec_ptr(context, builder, aryty, ary, o, w, f64)
+
+        def iptr(f):
+            return _vec_ptr(context, builder, ty_li, li, ir.Constant(i64, f * w), w, i64)
+
+        def ld(p):
+            return builder.load(p, align=8)
+
+        def st(v, p):
+            builder.store(v, p, align=8)
+
+        lf_at = {f: fptr(ty_lf, lf, ir.Constant(i64, f * w)) for f in (F_T, F_H, F_HUSE, F_TNEW, F_NEXT)}
+        p_oh = fptr(ty_ws, ws, oh)
+        p_busy, p_att, p_clip = iptr(I_BUSY), iptr(I_ATTEMPTS), iptr(I_CLIPPED)
+        zero_i = ir.Constant(vi, [ir.Constant(i64, 0)] * w)
+        busy_i = ld(p_busy)
+        busy = builder.icmp_signed("!=", busy_i, zero_i)
+        st(builder.add(ld(p_att), builder.zext(busy, vi)), p_att)
+        t, h, nxt = ld(lf_at[F_T]), ld(lf_at[F_H]), ld(lf_at[F_NEXT])
+        tf = _splat(builder, t_final_, w)
+        t_bound = builder.select(builder.fcmp_ordered("<", nxt, tf), nxt, tf)  # min(t_final, next)
+        reach = builder.fadd(t, builder.fmul(h, _splat(builder, ir.Constant(f64, 1.0 + 1e-9), w)))
+        clipped = builder.fcmp_ordered(">=", reach, t_bound)
+        h_use = builder.select(clipped, builder.fsub(t_bound, t), h)
+        t_new = builder.select(clipped, t_bound, builder.fadd(t, h_use))
+        st(builder.select(busy, h_use, ld(lf_at[F_HUSE])), lf_at[F_HUSE])
+        st(builder.select(busy, t_new, ld(lf_at[F_TNEW])), lf_at[F_TNEW])
+        st(builder.select(busy, builder.zext(clipped, vi), ld(p_clip)), p_clip)
+        st(builder.select(busy, h_use, ld(p_oh)), p_oh)
+        return context.get_dummy_value()
+
+    return types.void(WS, types.intp, LF, LI, types.float64, W), codegen
+
+
+def _splat_i1(builder, b, W):
+    v = ir.Constant(ir.VectorType(ir.IntType(1), W), ir.Undefined)
+    for lane in range(W):
+        v = builder.insert_element(v, b, ir.Constant(ir.IntType(32), lane))
+    return v
 
 
 @njit(**KERNEL_OPTIONS)
@@ -522,7 +748,7 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
             WS[OAT + i * s + q] = A[i, q]
     LF = np.zeros((N_F, W))
     LI = np.zeros((N_I, W), dtype=np.int64)
-    EN = np.zeros(W)  # sum of squared scaled errors, per lane
+    EN = np.zeros(2 * W)  # per lane: sum of squared scaled errors, then norm; its power at W + l
     # Scratch of one lane's scalar work, in integrate_one's shapes.
     y = np.empty(n)
     y_new = np.empty(n)
@@ -599,6 +825,7 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
                 LF[F_TRISE, l] = np.nan
                 LF[F_MARGIN, l] = np.inf
                 LF[F_TMARGIN, l] = np.nan
+                LF[F_TOUT, l] = t_eval[j] if j < T else np.inf
                 LI[I_RUN, l] = i
                 LI[I_STATUS, l] = OK
                 LI[I_STEPS, l] = 0
@@ -630,29 +857,18 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
             break
 
         # --- the step each lane tries ---------------------------------------------------------
-        for l in range(W):
-            if LI[I_BUSY, l] == 0:
-                continue
-            LI[I_ATTEMPTS, l] += 1
-            if (LI[I_ATTEMPTS, l] & (STOP_CHECK - 1)) == 0 and stop[0] != 0:
-                # Stopped from another thread: the run ends now (the batch is discarded).
-                LI[I_STATUS, l] = INTERRUPTED
-                _finish(LI[I_RUN, l], l, LF, LI, outputs, monitored)
-                LI[I_BUSY, l] = 0
-                busy -= 1
-                WS[OH + l] = 0.0
-                continue
-            t = LF[F_T, l]
-            t_bound = min(t_final, LF[F_NEXT, l])
-            h_use = LF[F_H, l]
-            clipped = False
-            if t + h_use * (1.0 + 1e-9) >= t_bound:
-                h_use = t_bound - t
-                clipped = True
-            LF[F_HUSE, l] = h_use
-            LF[F_TNEW, l] = t_bound if clipped else t + h_use
-            LI[I_CLIPPED, l] = clipped
-            WS[OH + l] = h_use
+        _try_steps(WS, OH, LF, LI, t_final, lanes)
+        if stop[0] != 0:
+            for l in range(W):
+                if LI[I_BUSY, l] != 0 and (LI[I_ATTEMPTS, l] & (STOP_CHECK - 1)) == 0:
+                    # Stopped from another thread: the run ends now (the batch is discarded).
+                    LI[I_STATUS, l] = INTERRUPTED
+                    _finish(LI[I_RUN, l], l, LF, LI, outputs, monitored)
+                    LI[I_BUSY, l] = 0
+                    busy -= 1
+                    WS[OH + l] = 0.0
+            if busy == 0:
+                break
 
         stage(row(WS, 0), WS.size, s, OS, OWQ, OAT, OBT, z, mon)
 
@@ -665,10 +881,15 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
                 for q in range(s + 1):
                     _vaxpy(WS, o, e[q], K, (q * n + k) * W, lanes)
                 _verror(WS, o, OH, OY + k * W, OX + k * W, atol, rtol, EN, lanes)
+            _norms_and_powers(EN, n, error_order)
+            if monitored is None:
+                # the common attempts of all lanes at once; the rest below, lane by lane
+                _common_steps(WS, OX, OY, OH, OS, OS + s * n * W, n, LF, LI, EN, bound, max_step, max_steps,
+                              t_final, 0 if has_event else 1, lanes)
 
         # --- per lane: integrate_one's step logic after the stages ------------------------------
         for l in range(W):
-            if LI[I_BUSY, l] == 0:
+            if LI[I_BUSY, l] == 0 or LI[I_DONE, l] != 0:
                 continue
             i = LI[I_RUN, l]
             pp = row(LP, l * NP)
@@ -693,11 +914,11 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
             if adaptive:
                 for k in range(n):
                     err[k] = WS[OE + k * W + l]
-                en = np.sqrt(EN[l] / n)
+                en = EN[l]
                 if not (en <= 1.0):  # also catches nan
                     factor = MIN_FACTOR
                     if np.isfinite(en):
-                        factor = max(MIN_FACTOR, SAFETY * _error_power(en, error_order))
+                        factor = max(MIN_FACTOR, SAFETY * EN[W + l])
                     h = h_use * factor
                     n_rejected += 1
                     rejected_last = True
@@ -804,6 +1025,7 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
                         monitored[0][i, j] = S_cum
                     j += 1
                 LI[I_J, l] = j
+                LF[F_TOUT, l] = t_eval[j] if j < T else np.inf
 
                 if changed or hit_sample:
                     rhs(pp, pc, row(y_new, 0), row(LU, l * m), z, row(f0, 0))
@@ -823,7 +1045,7 @@ def run_lanes(fns, n, m, NP, NC, lanes, lo, hi, PP, PC, X0, t_eval, t_final, met
                     if en == 0.0:
                         factor = MAX_FACTOR
                     else:
-                        factor = min(MAX_FACTOR, SAFETY * _error_power(en, error_order))
+                        factor = min(MAX_FACTOR, SAFETY * EN[W + l])
                     if rejected_last:
                         factor = min(1.0, factor)
                     rejected_last = False
