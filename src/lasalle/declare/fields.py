@@ -22,6 +22,7 @@ from __future__ import annotations
 import enum
 import math
 import numbers
+import operator
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -30,6 +31,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import DeclarationError, ParameterError, ShapeError
+
+#: The bound rules of a scalar parameter, by their symbol.
+_HOLDS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
 
 _IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -363,7 +367,11 @@ class Param:
             raise self._error(f"{self.name} must be True or False; got {value!r}")
         if self.kind is Kind.NUMBER:
             v = self._number(value)
-            self._bounds(np.array([v]), f"{v!r}")
+            # plain comparisons: a one-entry array per bound cost about 10 us a parameter,
+            # a third of building a two-link arm and its law
+            for bound, sym in ((self.gt, ">"), (self.ge, ">="), (self.lt, "<"), (self.le, "<=")):
+                if bound is not None and not _HOLDS[sym](v, bound):
+                    raise self._error(f"{self.name} must be {sym} {bound:g}; got {v!r}")
             return v
         return self._array(value)
 
@@ -381,12 +389,13 @@ class Param:
             raise self._error(f"{self.name} must be finite; got {v}")
         return v
 
-    def _bounds(self, a: np.ndarray, shown: str) -> None:
+    def _bounds(self, a: np.ndarray) -> None:
+        """Every entry of the array ``a`` within the declared bounds."""
         for bound, ok, sym in ((self.gt, np.greater, ">"), (self.ge, np.greater_equal, ">="),
                                (self.lt, np.less, "<"), (self.le, np.less_equal, "<=")):
             if bound is not None and not np.all(ok(a, bound)):
                 where = "" if a.size == 1 else " (every entry)"
-                raise self._error(f"{self.name} must be {sym} {bound:g}{where}; got {shown}")
+                raise self._error(f"{self.name} must be {sym} {bound:g}{where}; got {a.tolist()}")
 
     def _array(self, value: Any) -> np.ndarray:
         from .._validate import finite_array
@@ -405,7 +414,7 @@ class Param:
             raise ShapeError(str(e)) from None
         if self.symmetric:
             self._symmetry(a)
-        self._bounds(a, str(a.tolist()))
+        self._bounds(a)
         return a
 
     def _symmetry(self, a: np.ndarray) -> None:

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import _thread
 import math
 import os
-import threading
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from typing import Any
 
@@ -232,6 +232,8 @@ def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64
     exception, ``stop[0]`` is set to 1 (the compiled runs read it every few hundred steps and
     end: see :mod:`lasalle.sim._kernel`), the workers are waited for, and the exception goes on.
     """
+    if B < 2:  # before os.cpu_count(), a system call that is 2 % of a short single run here
+        return _in_one_thread(work, B, stop)
     threads = threads or os.cpu_count() or 1
     if B < 2 * threads or threads == 1:
         return _in_one_thread(work, B, stop)
@@ -258,26 +260,33 @@ def _in_threads(work, B: int, threads: int | None = None, stop: NDArray[np.int64
 
 
 def _in_one_thread(work, B: int, stop: NDArray[np.int64] | None) -> None:
-    """:func:`_in_threads` for one chunk: ``work(0, B)`` on one plain thread, waited for in
-    steps of :data:`POLL_S` (a thread pool costs twice a thread's start, which is most of the
-    time of a short single run)."""
+    """:func:`_in_threads` for one chunk: ``work(0, B)`` on one new thread, waited for in steps
+    of :data:`POLL_S`.
+
+    The thread is :mod:`_thread`'s, started without :class:`threading.Thread`'s start-up
+    handshake (the caller waiting until the new thread runs): here that handshake was 0.2 ms,
+    about a fifth of a short single run, and a thread pool costs twice a thread's start.  The
+    worker releases ``done`` when it ends, however it ends."""
     errors: list[BaseException] = []
+    done = _thread.allocate_lock()
+    done.acquire()
 
     def target() -> None:
         try:
             work(0, B)
         except BaseException as e:  # handed to the calling thread below
             errors.append(e)
+        finally:
+            done.release()
 
-    worker = threading.Thread(target=target, name="lasalle-simulate", daemon=True)
-    worker.start()
+    _thread.start_new_thread(target, ())
     try:
-        while worker.is_alive():
-            worker.join(POLL_S)
+        while not done.acquire(timeout=POLL_S):
+            pass
     except BaseException:
         if stop is not None:
             stop[0] = 1
-        worker.join()
+        done.acquire()  # the compiled runs read stop and end within a few hundred steps
         raise
     if errors:
         raise errors[0]
