@@ -178,15 +178,21 @@ def _inlined(fn):
 # instructions: left to the auto-vectorisers, loops of W = 4 iterations are unrolled first and
 # then stay scalar.  Each operation is the scalar path's, lane by lane (same operands, same
 # order), so that without fast-math flags every lane rounds exactly as integrate_one does.
-def _vector(context, builder, aryty, ary, off, W):
-    """Pointer to ``<W x double>`` at ``ary[off]``."""
+def _vec_ptr(context, builder, aryty, ary, off, W, elem):
+    """Pointer to ``<W x elem>`` at ``ary.flat[off]``."""
     a = context.make_array(aryty)(context, builder, ary)
     p = builder.gep(a.data, [off], inbounds=True)
-    return builder.bitcast(p, ir.PointerType(ir.VectorType(ir.DoubleType(), W)))
+    return builder.bitcast(p, ir.PointerType(ir.VectorType(elem, W)))
+
+
+def _vector(context, builder, aryty, ary, off, W):
+    """Pointer to ``<W x double>`` at ``ary[off]``."""
+    return _vec_ptr(context, builder, aryty, ary, off, W, ir.DoubleType())
 
 
 def _splat(builder, x, W):
-    v = ir.Constant(ir.VectorType(ir.DoubleType(), W), ir.Undefined)
+    """``<W x type(x)>`` with every lane ``x``."""
+    v = ir.Constant(ir.VectorType(x.type, W), ir.Undefined)
     for lane in range(W):
         v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), lane))
     return v
@@ -490,13 +496,6 @@ def _norms_and_powers(EN, n, error_order):
         _st(EN, W + l, _error_power(en, error_order))
 
 
-def _vec_ptr(context, builder, aryty, ary, off, W, elem):
-    """Pointer to ``<W x elem>`` at ``ary.flat[off]``."""
-    a = context.make_array(aryty)(context, builder, ary)
-    p = builder.gep(a.data, [off], inbounds=True)
-    return builder.bitcast(p, ir.PointerType(ir.VectorType(elem, W)))
-
-
 @intrinsic
 def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max_step, max_steps, t_final,
                   accept_ok, W):
@@ -562,9 +561,7 @@ def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max
         zero_i = ci(0)
         one_i = ci(1)
         is_busy = builder.icmp_signed("!=", busy, zero_i)
-        max_steps_v = ir.Constant(vi, ir.Undefined)
-        for lane in range(w):
-            max_steps_v = builder.insert_element(max_steps_v, max_steps_, ir.Constant(ir.IntType(32), lane))
+        max_steps_v = _splat(builder, max_steps_, w)
 
         # rejected: not (en <= 1.0)
         rejected = builder.fcmp_unordered(">", en, cf(1.0))
@@ -605,7 +602,7 @@ def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max
         acc_total = builder.add(builder.add(n_steps, one_i), n_rej)
         ok_acc = builder.and_(ok_acc, builder.icmp_signed("<", acc_total, max_steps_v))
         accept_all = builder.icmp_signed("!=", accept_ok_, ir.Constant(i64, 0))
-        ok_acc = builder.and_(ok_acc, _splat_i1(builder, accept_all, w))
+        ok_acc = builder.and_(ok_acc, _splat(builder, accept_all, w))
         ok_rej = builder.and_(ok_rej, is_busy)
         ok_acc = builder.and_(ok_acc, is_busy)
         common = builder.or_(ok_rej, ok_acc)
@@ -681,13 +678,6 @@ def _try_steps(typingctx, WS, OH, LF, LI, t_final, W):
         return context.get_dummy_value()
 
     return types.void(WS, types.intp, LF, LI, types.float64, W), codegen
-
-
-def _splat_i1(builder, b, W):
-    v = ir.Constant(ir.VectorType(ir.IntType(1), W), ir.Undefined)
-    for lane in range(W):
-        v = builder.insert_element(v, b, ir.Constant(ir.IntType(32), lane))
-    return v
 
 
 @njit(**KERNEL_OPTIONS)
