@@ -249,8 +249,9 @@ def test_changed_sweep_is_refused_or_replaced(grid_store, tmp_path):
     sweep(ARM, CTRL, GRID[:1], ICS, ["final_error"], out=path, **small)
     with pytest.raises(SweepMismatchError, match=r"holds a different sweep \(gain_axes changed.*--new-store"):
         sweep(ARM, CTRL, [Axis.linear("k1", 0.5, 3.0, 4)], ICS, ["final_error"], out=path, **small)
-    with pytest.raises(SweepMismatchError, match=r"\(t_eval, t_final changed"):  # the setting (issue 11)
+    with pytest.raises(SweepMismatchError, match=r"\(t_eval, t_final changed") as caught:  # the setting (issue 11)
         sweep(ARM, CTRL, GRID[:1], ICS, ["final_error"], out=path, **dict(small, t_final=3.0, t_eval=None))
+    assert caught.value.changed == ("t_eval", "t_final") and caught.value.path == path  # for scripts
     res = sweep(ARM, CTRL, [Axis.linear("k1", 0.5, 3.0, 4)], ICS, ["final_error"], out=path, new_store=True, **small)
     assert res.computed == res.n_chunks and xr.open_zarr(path).sizes["k1"] == 4
     # a creation that died before writing its identity is ours to redo

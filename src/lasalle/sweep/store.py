@@ -73,7 +73,22 @@ COMPLETE = "complete"
 
 
 class SweepMismatchError(LasalleError, ValueError):
-    """An existing store belongs to a different sweep (grid, settings or code version)."""
+    """An existing store belongs to a different sweep (grid, settings or code version).
+
+    Attributes
+    ----------
+    path : Path
+        The store.
+    changed : tuple of str
+        The parts of the sweep's identity that differ from the stored one, under the names of
+        :func:`lasalle.sweep`'s arguments (``"t_final"``, ``"gain_axes"``, ``"code"`` ...);
+        empty when the stored identity could not be read part by part.
+    """
+
+    def __init__(self, message: str, path: Path | None = None, changed: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.path = path
+        self.changed = tuple(changed)
 
 
 class SweepLockedError(LasalleError, RuntimeError):
@@ -416,12 +431,12 @@ class SweepStore:
                 mode = "replace"
             else:
                 parts = old.get("parts") if isinstance(old.get("parts"), Mapping) else {}
-                what = ", ".join(_identity_diff(parts, identity["parts"])) or "the digest"
+                changed = tuple(_identity_diff(parts, identity["parts"]))
+                what = ", ".join(changed) or "the digest"
                 raise SweepMismatchError(
                     f"{str(path)!r} holds a different sweep ({what} changed: stored {old.get('digest')}, "
                     f"this one {identity['digest']}); results are never mixed: use another --out folder, "
-                    "or new_store=True (--new-store) to replace it"
-                )
+                    "or new_store=True (--new-store) to replace it", path, changed)
             store = cls(path, identity, variables, attrs, chunked, lock, mode, made)
             if mode == "resume":
                 store._verify()
