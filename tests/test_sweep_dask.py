@@ -3,8 +3,8 @@
 
 The cluster is started as separate ``dask scheduler`` / ``dask worker`` processes on free
 ports (found by binding a socket to port 0).  One worker is killed with SIGKILL (no nanny, so
-it is gone for good) while it is running chunks, after some chunks are stored; the scheduler
-gives its chunks to the other worker and the sweep completes.
+it is gone for good) while it runs chunks or holds finished ones not yet stored, after some
+chunks are stored; the scheduler gives its chunks to the other worker and the sweep completes.
 
 Oracle: the same sweep run in-process.  The stores must be equal bit for bit: every run is
 computed alone by the compiled kernel (its own adaptive steps, its own parameter row) and every
@@ -89,8 +89,14 @@ def test_dask_sweep_survives_a_killed_worker_and_equals_in_process(cluster, tmp_
         if killed or done < 2 * 36:
             return
         deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:  # a worker with chunks running or queued
-            busy = [w for w, tasks in observer.processing().items() if tasks and w in workers]
+        # A worker with chunks running or queued, or holding finished chunks this process has
+        # not stored yet (every chunk is submitted at once and the sweep waits in this call):
+        # with the lane kernel the 36-run chunks take milliseconds, and a worker that was only
+        # asked for running tasks was often found idle with its results done (seen in CI).
+        # Killing it loses those results either way: the scheduler recomputes them elsewhere.
+        while time.monotonic() < deadline:
+            processing, held = observer.processing(), observer.has_what()
+            busy = [w for w in workers if processing.get(w) or held.get(w)]
             if busy:
                 workers[busy[0]].send_signal(signal.SIGKILL)
                 workers[busy[0]].wait(timeout=10)
@@ -104,7 +110,7 @@ def test_dask_sweep_survives_a_killed_worker_and_equals_in_process(cluster, tmp_
         alive = set(observer.scheduler_info()["workers"])
     finally:
         observer.close()
-    assert killed, "no worker was busy after two chunks: the kill did not happen mid-sweep"
+    assert killed, "no worker ran or held a chunk after two were stored: the kill did not happen mid-sweep"
     assert killed[0] not in alive and len(alive) == 1
     assert (res.computed, res.n_chunks) == (9, 9)
     got, ref = xr.open_zarr(tmp_path / "dask"), xr.open_zarr(tmp_path / "local")
