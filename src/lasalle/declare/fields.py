@@ -367,11 +367,7 @@ class Param:
             raise self._error(f"{self.name} must be True or False; got {value!r}")
         if self.kind is Kind.NUMBER:
             v = self._number(value)
-            # plain comparisons: a one-entry array per bound cost about 10 us a parameter,
-            # a third of building a two-link arm and its law
-            for bound, sym in ((self.gt, ">"), (self.ge, ">="), (self.lt, "<"), (self.le, "<=")):
-                if bound is not None and not _HOLDS[sym](v, bound):
-                    raise self._error(f"{self.name} must be {sym} {bound:g}; got {v!r}")
+            self._bounds(v)
             return v
         return self._array(value)
 
@@ -389,13 +385,16 @@ class Param:
             raise self._error(f"{self.name} must be finite; got {v}")
         return v
 
-    def _bounds(self, a: np.ndarray) -> None:
-        """Every entry of the array ``a`` within the declared bounds."""
-        for bound, ok, sym in ((self.gt, np.greater, ">"), (self.ge, np.greater_equal, ">="),
-                               (self.lt, np.less, "<"), (self.le, np.less_equal, "<=")):
-            if bound is not None and not np.all(ok(a, bound)):
-                where = "" if a.size == 1 else " (every entry)"
-                raise self._error(f"{self.name} must be {sym} {bound:g}{where}; got {a.tolist()}")
+    def _bounds(self, a: float | np.ndarray) -> None:
+        """The float ``a``, or every entry of the array ``a``, within the declared bounds.
+
+        A float is compared as a float: a one-entry array per bound cost about 10 us a
+        parameter, a third of building a two-link arm and its law."""
+        array = isinstance(a, np.ndarray)
+        for bound, sym in ((self.gt, ">"), (self.ge, ">="), (self.lt, "<"), (self.le, "<=")):
+            if bound is not None and not np.all(_HOLDS[sym](a, bound)):
+                where = " (every entry)" if array and a.size > 1 else ""
+                raise self._error(f"{self.name} must be {sym} {bound:g}{where}; got {a.tolist() if array else repr(a)}")
 
     def _array(self, value: Any) -> np.ndarray:
         from .._validate import finite_array

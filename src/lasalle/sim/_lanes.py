@@ -496,6 +496,26 @@ def _norms_and_powers(EN, n, error_order):
         _st(EN, W + l, _error_power(en, error_order))
 
 
+class _LaneIO:
+    """W-wide vector loads and stores at flat offsets of Numba arrays, for the intrinsics of the
+    step logic (aligned to one double: the offsets are not multiples of W)."""
+
+    def __init__(self, context, builder, w):
+        self.context, self.builder, self.w = context, builder, w
+
+    def ptr(self, aryty, ary, off, elem=ir.DoubleType()):
+        """``<w x elem>*`` at ``ary.flat[off]`` (``off`` an LLVM value or a Python int)."""
+        if isinstance(off, int):
+            off = ir.Constant(ir.IntType(64), off)
+        return _vec_ptr(self.context, self.builder, aryty, ary, off, self.w, elem)
+
+    def load(self, p):
+        return self.builder.load(p, align=8)
+
+    def store(self, v, p):
+        self.builder.store(v, p, align=8)
+
+
 @intrinsic
 def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max_step, max_steps, t_final,
                   accept_ok, W):
@@ -524,37 +544,23 @@ def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max
         vf, vi = ir.VectorType(f64, w), ir.VectorType(i64, w)
         i1v = ir.VectorType(ir.IntType(1), w)
 
+        io = _LaneIO(context, builder, w)
+        ld, st, sel = io.load, io.store, builder.select
+
         def cf(x):
             return _splat(builder, ir.Constant(f64, x), w)
 
         def ci(x):
             return ir.Constant(vi, [ir.Constant(i64, x)] * w)
 
-        def off(x):
-            return ir.Constant(i64, x)
-
-        def fptr(aryty, ary, o):
-            return _vec_ptr(context, builder, aryty, ary, o, w, f64)
-
-        def iptr(o):
-            return _vec_ptr(context, builder, ty_li, li, o, w, i64)
-
-        def ld(p):
-            return builder.load(p, align=8)
-
-        def st(v, p):
-            builder.store(v, p, align=8)
-
-        def sel(c, a, b):
-            return builder.select(c, a, b)
-
         fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vf, [vf]), f"llvm.fabs.v{w}f64")
-        W_ = off(w)
-        lf_at = {f: fptr(ty_lf, lf, off(f * w)) for f in (F_T, F_H, F_HUSE, F_TNEW, F_EN, F_TOUT)}
-        li_at = {f: iptr(off(f * w)) for f in (I_STEPS, I_REJ, I_CLIPPED, I_REJLAST, I_EVSTEP, I_BUSY, I_DONE)}
-        en = ld(fptr(ty_en, en_a, off(0)))
-        pw = ld(fptr(ty_en, en_a, W_))
-        h_use = ld(fptr(ty_ws, ws, oh))
+        W_ = ir.Constant(i64, w)
+        lf_at = {f: io.ptr(ty_lf, lf, f * w) for f in (F_T, F_H, F_HUSE, F_TNEW, F_EN, F_TOUT)}
+        li_at = {f: io.ptr(ty_li, li, f * w, i64) for f in (I_STEPS, I_REJ, I_CLIPPED, I_REJLAST, I_EVSTEP, I_BUSY,
+                                                             I_DONE)}
+        en = ld(io.ptr(ty_en, en_a, 0))
+        pw = ld(io.ptr(ty_en, en_a, w))
+        h_use = ld(io.ptr(ty_ws, ws, oh))
         t, h_old, t_new, t_out = (ld(lf_at[f]) for f in (F_T, F_H, F_TNEW, F_TOUT))
         n_steps, n_rej, clipped, rej_last, ev_step, busy = (
             ld(li_at[f]) for f in (I_STEPS, I_REJ, I_CLIPPED, I_REJLAST, I_EVSTEP, I_BUSY))
@@ -582,7 +588,7 @@ def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max
         within_p = cgutils.alloca_once_value(builder, within)
         with cgutils.for_range(builder, nn) as loop:
             o = builder.add(ox, builder.mul(loop.index, W_))
-            yk = ld(fptr(ty_ws, ws, o))
+            yk = ld(io.ptr(ty_ws, ws, o))
             okk = builder.fcmp_ordered("<=", builder.call(fabs, [yk]), bound_v)
             builder.store(builder.and_(builder.load(within_p), okk), within_p)
         within = builder.load(within_p)
@@ -617,10 +623,10 @@ def _common_steps(typingctx, WS, OX, OY, OH, OK0, OKS, n, LF, LI, EN, bound, max
         st(builder.zext(common, vi), li_at[I_DONE])
         with cgutils.for_range(builder, nn) as loop:
             kw = builder.mul(loop.index, W_)
-            py = fptr(ty_ws, ws, builder.add(oy, kw))
-            st(sel(ok_acc, ld(fptr(ty_ws, ws, builder.add(ox, kw))), ld(py)), py)
-            pk = fptr(ty_ws, ws, builder.add(ok0, kw))
-            st(sel(ok_acc, ld(fptr(ty_ws, ws, builder.add(oks, kw))), ld(pk)), pk)
+            py = io.ptr(ty_ws, ws, builder.add(oy, kw))
+            st(sel(ok_acc, ld(io.ptr(ty_ws, ws, builder.add(ox, kw))), ld(py)), py)
+            pk = io.ptr(ty_ws, ws, builder.add(ok0, kw))
+            st(sel(ok_acc, ld(io.ptr(ty_ws, ws, builder.add(oks, kw))), ld(pk)), pk)
         return context.get_dummy_value()
 
     sig = types.void(WS, types.intp, types.intp, types.intp, types.intp, types.intp, types.intp, LF, LI, EN,
@@ -644,22 +650,11 @@ def _try_steps(typingctx, WS, OH, LF, LI, t_final, W):
         ty_ws, ty_lf, ty_li = sig.args[0], sig.args[2], sig.args[3]
         f64, i64 = ir.DoubleType(), ir.IntType(64)
         vi = ir.VectorType(i64, w)
-
-        def fptr(aryty, ary, o):
-            return _vec_ptr(context, builder, aryty, ary, o, w, f64)
-
-        def iptr(f):
-            return _vec_ptr(context, builder, ty_li, li, ir.Constant(i64, f * w), w, i64)
-
-        def ld(p):
-            return builder.load(p, align=8)
-
-        def st(v, p):
-            builder.store(v, p, align=8)
-
-        lf_at = {f: fptr(ty_lf, lf, ir.Constant(i64, f * w)) for f in (F_T, F_H, F_HUSE, F_TNEW, F_NEXT)}
-        p_oh = fptr(ty_ws, ws, oh)
-        p_busy, p_att, p_clip = iptr(I_BUSY), iptr(I_ATTEMPTS), iptr(I_CLIPPED)
+        io = _LaneIO(context, builder, w)
+        ld, st = io.load, io.store
+        lf_at = {f: io.ptr(ty_lf, lf, f * w) for f in (F_T, F_H, F_HUSE, F_TNEW, F_NEXT)}
+        p_oh = io.ptr(ty_ws, ws, oh)
+        p_busy, p_att, p_clip = (io.ptr(ty_li, li, f * w, i64) for f in (I_BUSY, I_ATTEMPTS, I_CLIPPED))
         zero_i = ir.Constant(vi, [ir.Constant(i64, 0)] * w)
         busy_i = ld(p_busy)
         busy = builder.icmp_signed("!=", busy_i, zero_i)
